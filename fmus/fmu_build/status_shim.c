@@ -17,7 +17,9 @@
  *     logger whatever loggingOn says, fmi2OK messages only when logging is on (FMI 2.0:
  *     loggingOn controls debug logging, not error reports);
  *   - escapes '%' as "%%": the message is the format string, since not every host
- *     expands variadic arguments (FMPy's ctypes logger does not).
+ *     expands variadic arguments (FMPy's ctypes logger does not);
+ *   - shuts pythonfmu's Python state down at exit() before pythonfmu's own static
+ *     destructors run (see `finalize_at_exit` below).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -71,6 +73,7 @@ typedef struct {
 } InnerApi;
 
 static InnerApi inner;
+static void (*inner_finalize)(void);  /* pythonfmu's finalizePythonInterpreter */
 static char inner_load_error[1024] = "";
 static pthread_once_t inner_once = PTHREAD_ONCE_INIT;
 
@@ -94,6 +97,34 @@ typedef struct {
             return;                                                                \
         }                                                                          \
     } while (0)
+
+/* pythonfmu 0.7's export library keeps its Python state in a namespace-scope
+ * `std::shared_ptr<PyState> pyState` and releases it from an ELF destructor
+ * (`onLibraryUnload` -> `finalizePythonInterpreter()` -> `pyState = nullptr`). At exit()
+ * the C++ static destructor of `pyState` runs first (it was registered with __cxa_atexit
+ * when the library loaded) and frees the PyState; `_dl_fini` then runs the ELF
+ * destructor, which writes into the freed block: a use-after-free in every FMU, which
+ * glibc notices or not depending on the heap layout ("corrupted double-linked list").
+ *
+ * Registered with atexit() after the library is loaded, `finalizePythonInterpreter` runs
+ * before that static destructor (exit handlers run in reverse order of registration),
+ * while `pyState` is alive; the two later calls then see a null pointer and do nothing.
+ * An exit handler of a shared object also runs when the object is dlclose'd, which would
+ * shut Python down under FMUs that still live: the shim is pinned (RTLD_NODELETE) so
+ * that the handler runs at exit() only. */
+static void run_inner_finalize(void) {
+    if (inner_finalize) inner_finalize();
+}
+
+static void finalize_at_exit(void *handle, const char *self_path) {
+    *(void **)(&inner_finalize) = dlsym(handle, "finalizePythonInterpreter");
+    if (!inner_finalize) return;  /* another export library: nothing to repair */
+    if (!dlopen(self_path, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE)) {
+        inner_finalize = NULL;    /* cannot pin the shim: leave pythonfmu's order as it is */
+        return;
+    }
+    if (atexit(run_inner_finalize) != 0) inner_finalize = NULL;
+}
 
 static void load_inner(void) {
     Dl_info self;
@@ -150,6 +181,7 @@ static void load_inner(void) {
     RESOLVE(GetIntegerStatus, "fmi2GetIntegerStatus");
     RESOLVE(GetBooleanStatus, "fmi2GetBooleanStatus");
     RESOLVE(GetStringStatus, "fmi2GetStringStatus");
+    finalize_at_exit(handle, self.dli_fname);
 }
 
 /* The logger the inner library calls. pythonfmu passes the message as the format string
