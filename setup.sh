@@ -1,27 +1,53 @@
 #!/usr/bin/env bash
-# Set up a fresh Debian/Ubuntu machine for nao-kick-cosim: system packages, then the
-# project and its test tools with pip (editable, so `naokick` runs this checkout).
+# Set up a fresh Debian/Ubuntu machine for nao-kick-cosim: system packages, then a virtual
+# environment .venv with the tested versions (requirements.lock) and the project, editable, so
+# that `.venv/bin/naokick` runs this checkout. Works with the distribution's externally managed
+# python3 (PEP 668) as with a pyenv or conda Python; PYTHON=/path/to/python3 picks another one.
 set -euo pipefail
 cd "$(dirname "$0")"
 
+PYTHON="${PYTHON:-python3}"
+VENV=.venv
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 
-# gcc: the FMUs' status shim; libtbb12: ecospy; unzip: ecos unpacks SSPs and FMUs with it;
-# EGL/Mesa: headless MuJoCo rendering
+if ! command -v "$PYTHON" >/dev/null; then
+    echo "setup.sh: no $PYTHON on PATH; install Python 3.10 or newer (Debian: apt-get install python3)" >&2
+    exit 1
+fi
+version=$("$PYTHON" -c 'import sys; print("%d.%d" % sys.version_info[:2])')
+base_prefix=$("$PYTHON" -c 'import sys; print(sys.base_prefix)')
+
+# gcc, libc6-dev: the FMUs' status shim; libtbb12: ecospy; unzip: ecos unpacks SSPs and FMUs with
+# it; EGL/Mesa: headless MuJoCo rendering
 DEBIAN_PACKAGES="gcc libc6-dev libtbb12 unzip libegl1 libegl-mesa0 libgl1-mesa-dri libgles2"
-if command -v apt-get >/dev/null; then
+if [ "$base_prefix" = "/usr" ]; then
+    # the distribution's own Python: venv (ensurepip) and the shared libpython, which a host
+    # that is not Python (the ecos command line, fmusim) loads to run the FMUs
+    DEBIAN_PACKAGES="$DEBIAN_PACKAGES python$version-venv libpython$version"
+fi
+if command -v apt-get >/dev/null && command -v dpkg >/dev/null; then
     missing=""
     for p in $DEBIAN_PACKAGES; do
         dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"
     done
     if [ -n "$missing" ]; then
+        echo "setup.sh: installing Debian packages:$missing"
         $SUDO apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends $missing
+        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends $missing >/dev/null
     fi
 else
     echo "setup.sh: no apt-get; install these yourself: $DEBIAN_PACKAGES" >&2
 fi
 
-python3 -m pip install --quiet --disable-pip-version-check -e ".[test]"
-echo "setup.sh: done. Next: naokick run   (or: python3 -m pytest)"
+if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import sys" 2>/dev/null; then
+    rm -rf "$VENV"
+    "$PYTHON" -m venv "$VENV"
+fi
+PIP=("$VENV/bin/python" -m pip --quiet --disable-pip-version-check)
+"${PIP[@]}" install -r requirements.lock          # the exact versions the tests passed with
+if ! out=$("${PIP[@]}" install --no-deps -e . 2>&1); then   # setuptools' notes only on failure
+    echo "$out" >&2
+    exit 1
+fi
+echo "setup.sh: done, Python $version in $VENV. Next: .venv/bin/naokick run   (or: .venv/bin/python -m pytest)"
