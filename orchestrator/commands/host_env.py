@@ -1,21 +1,25 @@
-"""`naokick host-env`: what a host that is not Python needs to run the project's FMUs.
+"""`naokick host-env`: what a host that is not Python needs to run the project's FMUs with another Python.
 
 The FMUs are pythonfmu FMUs: their binary runs the Python slave in the importing process.
 Inside a Python host (FMPy, libcosimpy, ecospy, the project's master) that interpreter is
 the host's own. A host that is not Python (the ecos command line, fmusim, OMSimulator,
-MATLAB/Simulink) must provide one:
+MATLAB/Simulink) needs nothing set for the Python the FMUs were built with: each FMU records
+it (resources/python_runtime.txt) and its status shim loads it when the host has no Python
+(fmus/fmu_build/python_runtime.py says what is recorded and why). For another Python, or an
+FMU copied to a machine where the recorded one is not, this command prints the environment
+to start such a host from:
 
-- `LD_PRELOAD=<libpython3.x.so>`: pythonfmu's export library does not link libpython; without
-  it the FMU's binary does not load (undefined symbol `_Py_NoneStruct`, fmi2Instantiate
-  returns NULL);
+- `LD_PRELOAD=<libpython3.x.so>`: pythonfmu's export library does not link libpython; a
+  preloaded one is the host's runtime to the shim, which then changes nothing;
 - `PYTHONPATH=<the whole sys.path of the Python that has the packages>`: the interpreter
   started inside the host does not read the `.pth` files of site-packages, and Pinocchio (`pin`,
   a cmeel package) is importable only through one. Entries that are not on disk (e.g.
   setuptools' editable-install hook, which means nothing without its `.pth`) are left out.
 
-This module also checks, for `naokick validate`, that the Python requirements each FMU
-states in `resources/requirements.txt` (what `pythonfmu deploy` installs) are installed
-on this host and import.
+The probing (`probe`, `find_libpython`, `host_environment`) is shared with the builder, in
+fmus/fmu_build/python_runtime.py. This module also checks, for `naokick validate`, that the
+Python requirements each FMU states in `resources/requirements.txt` (what `pythonfmu deploy`
+installs) are installed on this host and import.
 """
 
 from __future__ import annotations
@@ -30,17 +34,10 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import UserError
+from fmus.fmu_build import python_runtime
+from fmus.fmu_build.python_runtime import HostEnvironment, PythonRuntimeError
 
-# Run in the Python whose packages the FMUs use: what a host needs to know about it.
-_PROBE = r"""
-import json, sys, sysconfig
-v = sysconfig.get_config_var
-print(json.dumps({"executable": sys.executable, "version": sys.version.split()[0], "platform": sys.platform,
-                  "sys_path": sys.path, "base_prefix": sys.base_prefix, "LIBDIR": v("LIBDIR"), "LIBPL": v("LIBPL"),
-                  "MULTIARCH": v("MULTIARCH"), "INSTSONAME": v("INSTSONAME"), "LDLIBRARY": v("LDLIBRARY"),
-                  "Py_ENABLE_SHARED": v("Py_ENABLE_SHARED")}))
-"""
+from ..errors import UserError
 
 # Imports each module named on the command line; prints {module: null or the error}.
 _IMPORTER = r"""
@@ -58,68 +55,12 @@ print(json.dumps(found))
 REQUIREMENTS = "resources/requirements.txt"
 
 
-@dataclass(frozen=True)
-class HostEnvironment:
-    python: str                     # the interpreter the values are for
-    version: str
-    libpython: Path                 # for LD_PRELOAD
-    python_path: tuple[str, ...]    # for PYTHONPATH, in sys.path order
-    left_out: tuple[str, ...] = ()  # sys.path entries not on disk
-
-    @property
-    def variables(self) -> dict[str, str]:
-        return {"LD_PRELOAD": str(self.libpython), "PYTHONPATH": os.pathsep.join(self.python_path)}
-
-    def as_dict(self) -> dict:
-        return {"python": self.python, "version": self.version, **self.variables,
-                "sys_path": list(self.python_path), "left_out": list(self.left_out)}
-
-
-def probe(python: str | os.PathLike = sys.executable) -> dict:
-    """Facts about `python` (run in a fresh process of it, from a neutral folder)."""
-    try:
-        done = subprocess.run([os.fspath(python), "-c", _PROBE], capture_output=True, text=True, cwd="/",
-                              timeout=60)
-    except OSError as error:
-        raise UserError(f"{python}: cannot run it as a Python interpreter ({error.strerror})") from None
-    if done.returncode != 0:
-        raise UserError(f"{python}: not a working Python interpreter:\n{done.stderr.strip()}")
-    try:
-        return json.loads(done.stdout)
-    except ValueError:
-        raise UserError(f"{python}: did not answer like a Python interpreter: {done.stdout[:200]!r}") from None
-
-
-def find_libpython(facts: dict) -> Path:
-    """The shared libpython of the probed interpreter, or a UserError saying why there is none."""
-    if facts["platform"] != "linux":
-        raise UserError(f"{facts['executable']}: host-env knows Linux hosts (LD_PRELOAD) only, "
-                        f"not {facts['platform']!r}")
-    names = [n for n in (facts["INSTSONAME"], facts["LDLIBRARY"]) if n and ".so" in n]
-    names += [f"libpython{'.'.join(facts['version'].split('.')[:2])}.so.1.0"]
-    folders = [facts["LIBDIR"], facts["LIBPL"], os.path.join(facts["base_prefix"], "lib")]
-    if facts["LIBDIR"] and facts["MULTIARCH"]:
-        folders.insert(1, os.path.join(facts["LIBDIR"], facts["MULTIARCH"]))
-    tried = []
-    for folder in filter(None, dict.fromkeys(folders)):
-        for name in dict.fromkeys(names):
-            path = Path(folder) / name
-            tried.append(str(path))
-            if path.is_file():
-                return path
-    shared = "was built with" if facts["Py_ENABLE_SHARED"] else "was built without"
-    raise UserError(f"{facts['executable']} (Python {facts['version']}) {shared} --enable-shared and no shared "
-                    f"libpython was found (tried {', '.join(tried)}); a host that is not Python needs one: use a "
-                    f"Python built with --enable-shared (pyenv: PYTHON_CONFIGURE_OPTS=--enable-shared) or install "
-                    f"the distribution's libpython package (Debian: libpython{facts['version'][:4]})")
-
-
 def host_environment(python: str | os.PathLike = sys.executable) -> HostEnvironment:
-    facts = probe(python)
-    entries = [p for p in facts["sys_path"] if p]             # '' is the folder the probe ran in
-    kept = tuple(p for p in entries if os.path.exists(p))
-    return HostEnvironment(facts["executable"], facts["version"], find_libpython(facts), kept,
-                           tuple(p for p in entries if p not in kept))
+    """What a host that is not Python needs to run the FMUs with `python` (a UserError if it cannot)."""
+    try:
+        return python_runtime.host_environment(python)
+    except PythonRuntimeError as error:
+        raise UserError(str(error)) from None
 
 
 def shell_exports(env: HostEnvironment) -> str:
@@ -230,10 +171,12 @@ def requirement_checks(fmus: dict[Path, str]) -> list[tuple[str, list[str]]]:
 # --- the command ------------------------------------------------------------------------------------------
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "host-env", help="print what a host that is not Python needs to run the FMUs (LD_PRELOAD, PYTHONPATH)",
+        "host-env", help="print what a host that is not Python needs to run the FMUs with another Python "
+                         "(LD_PRELOAD, PYTHONPATH)",
         description="Print the environment a host that is not Python (the ecos command line, fmusim, OMSimulator, "
-                    "MATLAB/Simulink) needs to run the project's Python FMUs: the shared libpython to preload and "
-                    "a PYTHONPATH that is the whole sys.path of the Python that has the FMUs' packages (including "
+                    "MATLAB/Simulink) needs to run the project's Python FMUs with a Python other than the one they "
+                    "were built with (which they load themselves): the shared libpython to preload and a "
+                    "PYTHONPATH that is the whole sys.path of the Python that has the FMUs' packages (including "
                     "the entries that .pth files add, which such a host does not read). Use it as "
                     "eval \"$(naokick host-env)\" before starting the host.")
     style = parser.add_mutually_exclusive_group()
