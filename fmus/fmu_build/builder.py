@@ -9,6 +9,8 @@ safely (pythonfmu imports every FMU's script into the same process):
       <component>_<digest>_pkg/        copy of fmus/{fmu_runtime, <component>, <bundled>}
       pythonfmu/                       the pythonfmu runtime the export binary expects
       requirements.txt                 what `pythonfmu deploy` installs (pip)
+      python_runtime.txt               the Python built with: libpython, home, sys.path (python_runtime.py);
+                                       the shim loads it in a host that has no Python
       build_info.json                  digest, versions; used to skip up-to-date builds
     binaries/linux64/<component>.so    the status shim (status_shim.c) ...
     binaries/linux64/<component>_pythonfmu.so   ... in front of pythonfmu's export library
@@ -18,11 +20,15 @@ safely (pythonfmu imports every FMU's script into the same process):
 
 The digest covers every bundled file, the shim, this builder and the pythonfmu version:
 the same sources always give the same names and GUID, and a build is skipped when the
-FMU on disk already has the digest.
+FMU on disk already has the digest and records the Python that builds now. The recorded
+Python is not part of the digest: it says where the model runs, not what it is, so one
+model built with two Pythons keeps its names and GUID (and a build from another Python
+is a rebuild, never "up to date").
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import inspect
@@ -41,6 +47,7 @@ import pythonfmu
 
 from ..fmu_runtime.slave import ContractSlave
 from . import model_description
+from .python_runtime import RUNTIME_RECORD, PythonRuntimeError, runtime_record
 
 FMUS_DIR = Path(__file__).resolve().parents[1]          # the fmus/ package
 SHIM_SOURCE = Path(__file__).with_name("status_shim.c")
@@ -142,6 +149,27 @@ def existing_digest(fmu: Path) -> str | None:
         return None
 
 
+def existing_runtime_record(fmu: Path) -> str | None:
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return z.read(RUNTIME_RECORD).decode()
+    except (OSError, KeyError, UnicodeDecodeError, zipfile.BadZipFile):
+        return None
+
+
+@functools.lru_cache(maxsize=None)
+def _runtime_record_of(python: str) -> str:
+    try:
+        return runtime_record(python)
+    except PythonRuntimeError as error:
+        raise BuildError(f"cannot record the Python the FMUs are built for: {error}") from None
+
+
+def building_python_record() -> str:
+    """resources/python_runtime.txt for the Python running this build (probed once per process)."""
+    return _runtime_record_of(sys.executable)
+
+
 def _fmi_headers() -> Path:
     import fmpy
 
@@ -179,7 +207,9 @@ def build_fmu(component: str, out_dir: Path, *, force: bool = False, validate: b
     digest = _digest(component, files)
     target = out_dir / f"{component}.fmu"
     shim = compile_status_shim(out_dir.parent / "shim")
-    if not force and target.exists() and existing_digest(target) == digest:
+    python = building_python_record()
+    if (not force and target.exists() and existing_digest(target) == digest
+            and existing_runtime_record(target) == python):
         return BuildResult(component, target, False, digest, shim is not None)
 
     module_name = f"{component}_{digest}"
@@ -215,6 +245,7 @@ def build_fmu(component: str, out_dir: Path, *, force: bool = False, validate: b
                 z.write(src, f"resources/{rel}")
             z.writestr("resources/slavemodule.txt", module_name)
             z.writestr("resources/requirements.txt", "\n".join(cls.requirements) + "\n")
+            z.writestr(RUNTIME_RECORD, python)
             z.writestr("resources/build_info.json", json.dumps(build_info, indent=2) + "\n")
             linux_export = _pythonfmu_binary("linux64", ".so")
             if shim is not None:
