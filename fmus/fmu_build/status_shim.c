@@ -19,14 +19,20 @@
  *   - escapes '%' as "%%": the message is the format string, since not every host
  *     expands variadic arguments (FMPy's ctypes logger does not);
  *   - shuts pythonfmu's Python state down at exit() before pythonfmu's own static
- *     destructors run (see `finalize_at_exit` below).
+ *     destructors run (see `finalize_at_exit` below);
+ *   - in a host that has no Python runtime (one that is not Python), loads the Python the
+ *     FMU was built for before pythonfmu's library, or says in one fmi2Fatal line what is
+ *     missing and what to set (see `ensure_python_runtime` below).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <errno.h>
 #include <pthread.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 
@@ -184,6 +190,251 @@ static void load_inner(void) {
     finalize_at_exit(handle, self.dli_fname);
 }
 
+/* ---- the Python runtime of a host that is not Python ---------------------------------------
+ *
+ * pythonfmu's export library needs a libpython in the process and does not link one. A Python
+ * host (FMPy, libcosimpy, ecospy) has one, and so has a host started with LD_PRELOAD=libpython:
+ * `Py_IsInitialized` is then found in the process' global scope, and the shim changes nothing.
+ * Otherwise the shim loads the Python the FMU was built for, recorded by the builder in
+ * resources/python_runtime.txt (format in its first lines; fmus/fmu_build/python_runtime.py),
+ * with RTLD_GLOBAL, so that pythonfmu's library links against it. pythonfmu starts that Python
+ * (Py_Initialize on a thread of its own) at the first fmi2Instantiate, from the environment:
+ * for that call only, the shim sets PYTHONPATH to the host's own PYTHONPATH, if any, then the
+ * recorded sys.path (such an interpreter reads no .pth files), and PYTHONHOME to the recorded
+ * home unless the host set one (otherwise Python looks for `python3` on the host's PATH and takes
+ * that one's standard library), then restores both for the host and its children.
+ * NAOKICK_LIBPYTHON names another libpython to load; the recorded paths go with the recorded
+ * library only. */
+
+#define RUNTIME_RECORD "python_runtime.txt"
+
+typedef struct {
+    char file[4096];                   /* .../resources/python_runtime.txt */
+    char version[64];                  /* "3.11" */
+    char libpython[4096];
+    char home[8192];
+    char *paths;                       /* the recorded sys.path, ':'-joined (malloc'd), or NULL */
+} RecordedPython;
+
+static pthread_mutex_t runtime_mutex = PTHREAD_MUTEX_INITIALIZER;
+static int runtime_ready;              /* the host's own runtime was found, or the shim loaded one */
+static int (*loaded_is_initialized)(void);  /* Py_IsInitialized of the libpython the shim loaded */
+static char *start_paths;              /* the recorded sys.path for the interpreter's start, or NULL */
+static char *start_home;               /* the recorded PYTHONHOME, or NULL */
+
+/* The folder a file:// URI names (percent-decoded), as pythonfmu reads fmuResourceLocation;
+ * 0 if it names none. */
+static int folder_of_uri(const char *uri, char *folder, size_t size) {
+    if (!uri || strncmp(uri, "file:", 5) != 0) return 0;
+    const char *p = uri + 5;
+    if (strncmp(p, "//", 2) == 0) {
+        p += 2;
+        if (strncmp(p, "localhost/", 10) == 0) p += 9;
+    }
+    if (*p != '/') return 0;
+    size_t n = 0;
+    for (; *p && n + 1 < size; p++) {
+        unsigned int byte;
+        if (p[0] == '%' && sscanf(p + 1, "%2x", &byte) == 1) {
+            folder[n++] = (char)byte;
+            p += 2;
+        } else {
+            folder[n++] = *p;
+        }
+    }
+    folder[n] = '\0';
+    return 1;
+}
+
+/* <fmu>/resources: from the host's fmuResourceLocation, else beside binaries/linux64/ of the shim */
+static void resources_folder(const char *resource_location, char *folder, size_t size) {
+    if (folder_of_uri(resource_location, folder, size)) return;
+    Dl_info self;
+    folder[0] = '\0';
+    if (!dladdr((void *)&resources_folder, &self) || !self.dli_fname) return;
+    snprintf(folder, size, "%s", self.dli_fname);
+    for (int up = 0; up < 3; up++) {
+        char *slash = strrchr(folder, '/');
+        if (!slash) return;
+        *slash = '\0';
+    }
+    strncat(folder, "/resources", size - strlen(folder) - 1);
+}
+
+/* Reads the record; 0, or an errno value when the file cannot be read. */
+static int read_recorded_python(const char *folder, RecordedPython *record) {
+    memset(record, 0, sizeof *record);
+    if (snprintf(record->file, sizeof record->file, "%s/" RUNTIME_RECORD, folder) >= (int)sizeof record->file)
+        return ENAMETOOLONG;
+    FILE *f = fopen(record->file, "r");
+    if (!f) return errno ? errno : ENOENT;
+    char *line = NULL;
+    size_t capacity = 0, paths_length = 0;
+    ssize_t n;
+    while ((n = getline(&line, &capacity, f)) > 0) {
+        if (line[n - 1] == '\n') line[--n] = '\0';
+        char *value = strchr(line, ' ');
+        if (line[0] == '#' || !value) continue;
+        *value++ = '\0';
+        if (strcmp(line, "version") == 0) {
+            int major = 0, minor = 0;
+            if (sscanf(value, "%d.%d", &major, &minor) == 2)
+                snprintf(record->version, sizeof record->version, "%d.%d", major, minor);
+        } else if (strcmp(line, "libpython") == 0) {
+            snprintf(record->libpython, sizeof record->libpython, "%s", value);
+        } else if (strcmp(line, "home") == 0) {
+            snprintf(record->home, sizeof record->home, "%s", value);
+        } else if (strcmp(line, "path") == 0) {
+            size_t length = strlen(value);
+            char *grown = realloc(record->paths, paths_length + length + 2);
+            if (!grown) break;
+            record->paths = grown;
+            if (paths_length) record->paths[paths_length++] = ':';
+            memcpy(record->paths + paths_length, value, length + 1);
+            paths_length += length;
+        }
+    }
+    free(line);
+    fclose(f);
+    return 0;
+}
+
+/* snprintf for a message that may be cut short */
+static void say(char *out, size_t size, const char *format, ...) {
+    va_list args;
+    va_start(args, format);
+    vsnprintf(out, size, format, args);
+    va_end(args);
+}
+
+/* What to tell the user whenever the shim cannot provide the runtime. */
+static void what_to_set(const RecordedPython *record, char *hint, size_t size) {
+    snprintf(hint, size, "set NAOKICK_LIBPYTHON (or LD_PRELOAD) to a shared libpython%s and PYTHONPATH to the "
+             "sys.path of a Python that has this FMU's requirements (`naokick host-env` prints both)",
+             record->version[0] ? record->version : "3.x");
+}
+
+/* The host has no Python runtime: load the recorded one (or NAOKICK_LIBPYTHON). 0, or 1 with a
+ * one-line message in `error`. Called with runtime_mutex held. */
+static int load_recorded_python(const char *resource_location, char *error, size_t size) {
+    char folder[4096], hint[512];
+    RecordedPython record;
+    resources_folder(resource_location, folder, sizeof folder);
+    int failed = read_recorded_python(folder, &record);
+    what_to_set(&record, hint, sizeof hint);
+    if (failed) {
+        say(error, size, "status shim: this host has no Python runtime, and %s, which names the Python this "
+            "FMU was built for, cannot be read (%s): %s", record.file, strerror(failed), hint);
+        free(record.paths);
+        return 1;
+    }
+    const char *override = getenv("NAOKICK_LIBPYTHON");
+    int overridden = override && override[0];
+    const char *library = overridden ? override : record.libpython;
+    if (!library[0]) {
+        say(error, size, "status shim: this host has no Python runtime, and the Python this FMU was built "
+            "for has no shared libpython (%s): %s", record.file, hint);
+    } else if (access(library, R_OK) != 0) {
+        int why = errno;
+        if (overridden)
+            say(error, size, "status shim: this host has no Python runtime, and NAOKICK_LIBPYTHON = %s cannot "
+                "be read (%s): %s", library, strerror(why), hint);
+        else
+            say(error, size, "status shim: this host has no Python runtime, and the one this FMU was built for "
+                "is missing: %s (%s; recorded in %s): %s", library, strerror(why), record.file, hint);
+    } else {
+        void *handle = dlopen(library, RTLD_NOW | RTLD_GLOBAL);
+        *(void **)(&loaded_is_initialized) = handle ? dlsym(handle, "Py_IsInitialized") : NULL;
+        if (!loaded_is_initialized) {
+            say(error, size, "status shim: this host has no Python runtime, and %s is not a libpython (%s): %s",
+                library, handle ? "no Py_IsInitialized" : dlerror(), hint);
+        } else {
+            char same_a[4096], same_b[4096];
+            int recorded = !overridden || (realpath(override, same_a) && realpath(record.libpython, same_b)
+                                           && strcmp(same_a, same_b) == 0);
+            if (recorded) {
+                start_paths = record.paths;
+                record.paths = NULL;
+                start_home = record.home[0] ? strdup(record.home) : NULL;
+            }
+            runtime_ready = 1;
+        }
+    }
+    free(record.paths);
+    return !runtime_ready;
+}
+
+/* 0 when the process has a Python runtime (the host's, or now the recorded one); else 1 and why. */
+static int ensure_python_runtime(const char *resource_location, char *error, size_t size) {
+    pthread_mutex_lock(&runtime_mutex);
+    if (!runtime_ready && dlsym(RTLD_DEFAULT, "Py_IsInitialized")) runtime_ready = 1;  /* the host's own */
+    int failed = runtime_ready ? 0 : load_recorded_python(resource_location, error, size);
+    pthread_mutex_unlock(&runtime_mutex);
+    return failed;
+}
+
+/* The environment the interpreter starts from, set around the inner fmi2Instantiate that starts it. */
+typedef struct {
+    int active;
+    char *pythonpath, *pythonhome;     /* the host's values (strdup'd), NULL when unset */
+} StartEnvironment;
+
+static char *copy_of_variable(const char *name) {
+    const char *value = getenv(name);
+    return value ? strdup(value) : NULL;
+}
+
+static void restore_variable(const char *name, char *value) {
+    if (value) setenv(name, value, 1);
+    else unsetenv(name);
+    free(value);
+}
+
+static void enter_start_environment(StartEnvironment *saved) {
+    saved->active = 0;
+    pthread_mutex_lock(&runtime_mutex);
+    /* the host's own Python, or the loaded one started already (by an earlier instance): nothing to set */
+    if (!loaded_is_initialized || loaded_is_initialized()) {
+        pthread_mutex_unlock(&runtime_mutex);
+        return;
+    }
+    saved->active = 1;
+    saved->pythonpath = copy_of_variable("PYTHONPATH");
+    saved->pythonhome = copy_of_variable("PYTHONHOME");
+    if (start_paths) {
+        const char *user = saved->pythonpath && saved->pythonpath[0] ? saved->pythonpath : NULL;
+        size_t length = (user ? strlen(user) + 1 : 0) + strlen(start_paths) + 1;
+        char *joined = malloc(length);
+        if (joined) {
+            snprintf(joined, length, "%s%s%s", user ? user : "", user ? ":" : "", start_paths);
+            setenv("PYTHONPATH", joined, 1);
+            free(joined);
+        }
+    }
+    if (start_home && !(saved->pythonhome && saved->pythonhome[0])) setenv("PYTHONHOME", start_home, 1);
+}
+
+static void leave_start_environment(StartEnvironment *saved) {
+    if (!saved->active) return;
+    restore_variable("PYTHONPATH", saved->pythonpath);
+    restore_variable("PYTHONHOME", saved->pythonhome);
+    pthread_mutex_unlock(&runtime_mutex);
+}
+
+/* `message` for the host's logger, whose format string it is: '%' doubled (as shim_logger does). */
+static void log_verbatim(const fmi2CallbackFunctions *functions, fmi2String instance_name, fmi2Status status,
+                         const char *category, const char *message) {
+    if (!functions || !functions->logger) return;
+    char escaped[2 * 2048 + 1];
+    size_t n = 0;
+    for (const char *p = message; *p && n + 2 < sizeof escaped; p++) {
+        if (*p == '%') escaped[n++] = '%';
+        escaped[n++] = *p;
+    }
+    escaped[n] = '\0';
+    functions->logger(functions->componentEnvironment, instance_name, status, category, escaped);
+}
+
 /* The logger the inner library calls. pythonfmu passes the message as the format string
  * with no arguments, so it is used verbatim. */
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance_name, fmi2Status status,
@@ -248,6 +499,11 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
+    char runtime_error[2048];
+    if (ensure_python_runtime(fmuResourceLocation, runtime_error, sizeof runtime_error)) {
+        log_verbatim(functions, instanceName, fmi2Fatal, "logStatusFatal", runtime_error);
+        return NULL;
+    }
     pthread_once(&inner_once, load_inner);
     if (inner_load_error[0] || !inner.Instantiate) {
         if (functions && functions->logger)
@@ -264,8 +520,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     shim->for_inner.componentEnvironment = shim;
     shim->instance_name = strdup(instanceName ? instanceName : "");
     shim->logging_on = loggingOn;
+    StartEnvironment environment;
+    enter_start_environment(&environment);
     shim->component = inner.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &shim->for_inner,
                                         visible, fmi2True);
+    leave_start_environment(&environment);
     if (!shim->component) {
         free(shim->instance_name);
         free(shim);
