@@ -13,13 +13,19 @@ FIXTURE = Path(__file__).parent / "fmu_build" / "echo_fixture"
 
 def make_echo_package(root: Path, name: str, variant: float = 1.0) -> Path:
     """A package `name` with fmu_runtime and the echo component, importable from root."""
+    package = make_fixture_package(root, name, FIXTURE, "echo")
+    source = package / "echo" / "fmu.py"
+    source.write_text(source.read_text().replace("BUILD_VARIANT = 1.0", f"BUILD_VARIANT = {variant!r}"))
+    return package
+
+
+def make_fixture_package(root: Path, name: str, fixture: Path, component: str) -> Path:
+    """A package `name` with fmu_runtime and the test component `fixture` as `component`, importable from root."""
     package = root / name
     shutil.copytree(FMUS_DIR / "fmu_runtime", package / "fmu_runtime",
                     ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(FIXTURE, package / "echo", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(fixture, package / component, ignore=shutil.ignore_patterns("__pycache__"))
     (package / "__init__.py").write_text("")
-    source = package / "echo" / "fmu.py"
-    source.write_text(source.read_text().replace("BUILD_VARIANT = 1.0", f"BUILD_VARIANT = {variant!r}"))
     return package
 
 
