@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
+from ..fmu_runtime.state_fields import StateReader
 from ..nao_description import poses, robot
 
 STEP = 0.01
@@ -46,3 +47,21 @@ class ArmPassThrough:
             raise ValueError(f"input u_ff missing; the pass-through takes {list(INPUTS)}")
         self._outputs = {"arm_cmd": _check_u_ff(inputs["u_ff"]), "u": 0.0}
         self._ticks += 1
+
+    # --- state: the outputs of the last step and the step count ------------------------------
+    STATE_KEYS = ("outputs", "ticks")
+
+    def get_state(self) -> dict[str, Any]:
+        return {"outputs": dict(self._outputs), "ticks": self._ticks}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a `get_state()` (ValueError naming the field otherwise; nothing changes then)."""
+        fields = StateReader(state, "arm_passthrough", self.STATE_KEYS)
+        outputs = fields.reals("outputs", OUTPUTS)
+        try:
+            _check_u_ff(outputs["arm_cmd"])
+        except ValueError as error:
+            raise fields.error(f"state.outputs.arm_cmd: {error}") from None
+        if outputs["u"] != 0.0:
+            raise fields.error(f"state.outputs.u = {outputs['u']!r} is not 0 (the pass-through never deflects)")
+        self._outputs, self._ticks = outputs, fields.integer("ticks", low=0)

@@ -26,9 +26,9 @@ class ArmPassThroughSlave(ContractSlave):
         self.add_real("u", "output", "Deflection from u_ff: always 0", unit="rad",
                       getter=lambda: self.core.outputs()["u"])
 
-    def configure(self) -> None:
+    def build_core(self) -> ArmPassThrough:
         try:
-            self.core = ArmPassThrough(u_ff=self.u_ff)
+            return ArmPassThrough(u_ff=self.u_ff)
         except ValueError as error:
             raise InputError(f"{self._who()}: {error}") from None
 

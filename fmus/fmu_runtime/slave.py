@@ -11,8 +11,9 @@ from the parameters, and delegates `step()`. This base adds what pythonfmu lacks
   exception (later calls would use freed memory), so no exception leaves an FMI entry
   point here. An error is logged with the marker of `errors.py`; the status shim
   (fmus/fmu_build/status_shim.c) sees it and returns fmi2Error for that call;
-- exact get/set FMU state of everything in `state_attributes` (deep copies; variable
-  getters read through `self`, so a restored state is seen at once), serialised with pickle;
+- FMU state as plain data (fmu_state.py): parameters, inputs, the core's `get_state()` and
+  the wrapper's flags, under a header naming the FMU; restored transactionally, serialised
+  without pickle (state_codec.py);
 - a fast path for fmi2Get/Set*: the getters and setters, types and checks of a list of value
   references are looked up once (a master passes the same list every step) and the values
   are checked in one comparison each. Anything the fast path does not accept (an unknown
@@ -25,10 +26,8 @@ Outside an FMU (a test calling the wrapper directly), errors are raised as usual
 
 from __future__ import annotations
 
-import copy
 import json
 import math
-import pickle
 import sys
 import traceback
 from dataclasses import dataclass
@@ -39,6 +38,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 from .errors import ERROR_MARKER, FmuError, InputError, StepError
+from .fmu_state import FmuStateSupport, build_identity
 from .units import check_unit
 
 _CAUSALITY = {c.name: c for c in Fmi2Causality}
@@ -92,7 +92,7 @@ def _status_shim_present(resources: str | None) -> bool:
         return False
 
 
-class ContractSlave(Fmi2Slave):
+class ContractSlave(FmuStateSupport, Fmi2Slave):
     # --- FMU facts the builder reads (override in each wrapper) -------------------------
     model_identifier: ClassVar[str] = ""
     description: ClassVar[str] = ""
@@ -103,7 +103,6 @@ class ContractSlave(Fmi2Slave):
     variable_step: ClassVar[bool] = False           # canHandleVariableCommunicationStepSize
     step_size: ClassVar[float] = 0.01               # default experiment step (s)
     stop_time: ClassVar[float] = 5.0                # default experiment stop time (s)
-    state_attributes: ClassVar[tuple[str, ...]] = ("core",)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -115,6 +114,7 @@ class ContractSlave(Fmi2Slave):
         self._configured = False     # core built from the current parameters
         self._initialized = False    # exitInitializationMode done
         self._errors_by_log = _status_shim_present(kwargs.get("resources"))
+        self._identity = build_identity(self.model_identifier, kwargs.get("resources"))   # FMU state header
         self._raw_getters: dict[int, Callable[[], Any]] = {}     # outputs: without the configure-on-read wrapper
         self._get_plans: dict[tuple, tuple] = {}
         self._set_plans: dict[tuple, _SetPlan] = {}
@@ -398,7 +398,9 @@ class ContractSlave(Fmi2Slave):
 
     # --- life cycle (what wrappers implement) -----------------------------------------------------
     def configure(self) -> None:
-        """Build or rebuild `self.core` from the current parameters; validate them here."""
+        """Build or rebuild `self.core` from the current parameters (`build_core`, which validates
+        them); a wrapper that derives more from its core extends this."""
+        self.core = self.build_core()
 
     def step(self, current_time: float, step_size: float) -> None:
         """Advance the core by one communication step (wrappers implement this)."""
@@ -441,25 +443,3 @@ class ContractSlave(Fmi2Slave):
 
     def log_warning(self, message: str) -> None:
         self.log(message, Fmi2Status.warning)
-
-    # --- FMU state ------------------------------------------------------------------------------
-    def snapshot(self) -> dict[str, Any]:
-        """Everything that makes up this instance's state (override for special cores)."""
-        state = {name: copy.deepcopy(getattr(self, name)) for name in self.state_attributes}
-        state["_configured"] = self._configured
-        state["_initialized"] = self._initialized
-        return state
-
-    def restore(self, state: dict[str, Any]) -> None:
-        for name in self.state_attributes:
-            setattr(self, name, copy.deepcopy(state[name]))
-        self._configured = state["_configured"]
-        self._initialized = state["_initialized"]
-
-    @staticmethod
-    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-
-    @staticmethod
-    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
-        return pickle.loads(data)

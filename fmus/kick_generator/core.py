@@ -15,6 +15,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..fmu_runtime.state_fields import StateReader, copied, plain
 from ..nao_description import robot
 from .leg_ik import NaoKinematics, StanceIK
 from .parameters import CYCLE, PARAMETER_SETS, KickParameters
@@ -44,6 +45,7 @@ class KickGenerator:
         self.targets, self.speed_clipping = self._limit_speeds()  # and the motor speed limits
         self._column = {n: i for i, n in enumerate(robot.COMMANDED_JOINTS)}
         self.tick = 0
+        self._parameters_data = plain(parameters)    # in every state: set_state refuses another kick's
 
     # --- the core protocol ---------------------------------------------------------------
     @property
@@ -64,6 +66,19 @@ class KickGenerator:
         if inputs:
             raise ValueError(f"kick generator has no inputs; got {sorted(inputs)}")
         self.tick += 1
+
+    # --- state: the kick is planned from the parameters when the core is built; only the tick moves
+    STATE_KEYS = ("parameters", "tick")
+
+    def get_state(self) -> dict:
+        return {"parameters": copied(self._parameters_data), "tick": self.tick}
+
+    def set_state(self, state: Mapping) -> None:
+        """Restore a `get_state()` of a generator with the same parameters (ValueError naming the
+        field otherwise; nothing changes then)."""
+        fields = StateReader(state, "kick_generator", self.STATE_KEYS)
+        fields.same("parameters", self._parameters_data)
+        self.tick = fields.integer("tick", low=0)
 
     # --- what the kick did -----------------------------------------------------------------
     @property

@@ -16,7 +16,6 @@ class KickGeneratorSlave(ContractSlave):
     requirements = ("numpy>=1.26,<3", "pin>=3.4,<5")
     not_bundled = ("timeline_figure.py",)   # a tool for the README's figure: needs matplotlib, never runs in the FMU
     stop_time = 6.0
-    state_attributes = ("core", "values")
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -36,16 +35,22 @@ class KickGeneratorSlave(ContractSlave):
         self.add_real("t_lift", "output", "When the kicking foot left the ground (start of the lift); -1 before",
                       unit="s", getter=lambda: self.values["t_lift"])
 
-    def configure(self) -> None:
+    def build_core(self) -> KickGenerator:
         try:
             kinematics = NaoKinematics(self.bundled_package_dir("nao_description"))
-            self.core = KickGenerator(KickParameters(**self.parameters), kinematics)
+            return KickGenerator(KickParameters(**self.parameters), kinematics)
         except ValueError as error:
             raise ParameterError(f"{self._who()}: {error}") from None
+
+    def configure(self) -> None:
+        super().configure()
         self.values = self.core.outputs()
         self.log_info(f"{self._who()}: kick planned, {self.core.duration:.2f} s, CoM over the support ankle "
                       f"after {self.core.com_iterations} iteration(s)")
 
     def step(self, current_time: float, step_size: float) -> None:
         self.core.step({})
+        self.values = self.core.outputs()
+
+    def after_restore(self) -> None:
         self.values = self.core.outputs()

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -26,6 +26,7 @@ import numpy as np
 
 from ..nao_description import aldebaran as A
 from ..nao_description import robot
+from ..fmu_runtime.state_fields import StateReader, copied, plain
 from ..nao_description.poses import KEYFRAMES
 
 STEP = 0.01                                  # s, communication step of the core protocol
@@ -153,7 +154,9 @@ class NaoPlant:
         self._ticks_per_second = round(1.0 / config.physics_timestep)
         self._ticks = 0
         self._failure: str | None = None
-        self._step_start = np.empty(mujoco.mj_stateSize(model, _STATE_SPEC))
+        self._state_size = mujoco.mj_stateSize(model, _STATE_SPEC)
+        self._step_start = np.empty(self._state_size)
+        self._config_data = plain(config)            # in every state: set_state refuses another plant's
         self._index_model()
 
         mujoco.mj_resetDataKeyframe(model, data, model.key(config.initial_pose).id)
@@ -387,11 +390,12 @@ class NaoPlant:
 
     # -- state (exact rollback) --------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
-        """Everything the next steps depend on: full MuJoCo state incl. warmstart, RNG, latches."""
-        physics = np.empty(mujoco.mj_stateSize(self.model, _STATE_SPEC))
+        """Everything the next steps depend on, as plain data (CONTRIBUTING.md, the core protocol):
+        the full MuJoCo integration state incl. warmstart, the noise generator, dropouts, latches."""
+        physics = np.empty(self._state_size)
         mujoco.mj_getState(self.model, self.data, physics, _STATE_SPEC)
         return {
-            "config": asdict(self.config),
+            "config": copied(self._config_data),
             "physics": physics,
             "ticks": self._ticks,
             "rng": self._rng.bit_generator.state,
@@ -402,17 +406,44 @@ class NaoPlant:
         }
 
     def set_state(self, state: Mapping[str, Any]) -> None:
-        if state["config"] != asdict(self.config):
-            raise ValueError("nao_plant: the saved state belongs to a plant with other parameters")
-        mujoco.mj_setState(self.model, self.data, np.asarray(state["physics"]), _STATE_SPEC)
-        self._ticks = int(state["ticks"])
-        self._rng.bit_generator.state = state["rng"]
-        self._dropout_left = np.array(state["dropout_left"], dtype=np.int64)
-        self._fallen = bool(state["fallen"])
-        self._failure = state["failure"]
+        """Restore a `get_state()` of a plant with the same parameters; every field is checked
+        (ValueError naming it) before anything changes."""
+        fields = StateReader(state, "nao_plant", _STATE_FIELDS)
+        fields.same("config", self._config_data)
+        failure = fields.text("failure", optional=True)
+        physics = fields.array("physics", (self._state_size,))   # non-finite: the next step fails, saying so
+        ticks = fields.integer("ticks", low=0)
+        rng = _checked_rng_state(fields, self._rng.bit_generator.state["bit_generator"])
+        dropout_left = fields.array("dropout_left", (8,), np.int64)
+        if (dropout_left < 0).any():
+            raise fields.error(f"state.dropout_left = {dropout_left.tolist()} holds negative tick counts")
+        fallen = fields.boolean("fallen")
+        outputs = fields.array("outputs", (len(OUTPUT_NAMES),), finite=True)
+
+        mujoco.mj_setState(self.model, self.data, physics, _STATE_SPEC)
+        self._ticks = ticks
+        self._rng.bit_generator.state = rng
+        self._dropout_left = dropout_left
+        self._fallen = fallen
+        self._failure = failure
         self.data.warning.number[:] = 0       # warnings of a failed step are not part of the state
-        self._out = np.array(state["outputs"], dtype=float)
-        self.values = self._out.tolist()
+        self._out = outputs
+        self.values = outputs.tolist()
         # derived quantities (contacts, sensors) at the restored state, for others' reads of
         # plant.data; mj_forward leaves the state itself, including the warmstart, untouched
         mujoco.mj_forward(self.model, self.data)
+
+
+_STATE_FIELDS = ("config", "physics", "ticks", "rng", "dropout_left", "fallen", "failure", "outputs")
+_UINT128 = (0, 2 ** 128 - 1)
+
+
+def _checked_rng_state(fields: StateReader, generator: str) -> dict[str, Any]:
+    """numpy's PCG64 state dict, checked so that assigning it cannot fail."""
+    rng = fields.section("rng", ("bit_generator", "state", "has_uint32", "uinteger"))
+    if rng.text("bit_generator") != generator:
+        raise rng.error(f"state.rng.bit_generator = {rng.state['bit_generator']!r} is not {generator!r}")
+    inner = rng.section("state", ("state", "inc"))
+    return {"bit_generator": generator,
+            "state": {"state": inner.integer("state", *_UINT128), "inc": inner.integer("inc", *_UINT128)},
+            "has_uint32": rng.integer("has_uint32", 0, 1), "uinteger": rng.integer("uinteger", 0, 2 ** 32 - 1)}

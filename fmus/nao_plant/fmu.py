@@ -10,6 +10,7 @@ import numpy as np
 
 from ..fmu_runtime.errors import FmuError, ParameterError, StepError
 from ..fmu_runtime.slave import ContractSlave
+from ..fmu_runtime.state_fields import StateReader
 from ..nao_description import robot
 from .core import INPUT_NAMES, STEP, NaoPlant, PhysicsError, PlantConfig, scene_ball_position
 # imported here, not when first needed: the package's path may be gone by then (_description_dir)
@@ -75,21 +76,16 @@ class NaoPlantSlave(ContractSlave):
         values["ball_position"] = (p["ball_position.x"], p["ball_position.y"])
         return PlantConfig(**values)
 
-    def configure(self) -> None:
+    def build_core(self) -> NaoPlant:
         try:
-            config = self._config()
-            self.core = NaoPlant(config, self._description_dir())
+            return NaoPlant(self._config(), self._description_dir())
         except ValueError as error:
             raise ParameterError(f"{self._who()}: {error}") from None
-        self._close_video()
-        if self.parameters["video.path"]:
-            try:
-                self.video = VideoRecorder(self.core.scene_path, self.parameters["video.path"],
-                                           self.parameters["video.fps"], self.parameters["video.width"],
-                                           self.parameters["video.height"])
-            except (ValueError, RuntimeError) as error:
-                raise ParameterError(f"{self._who()}: {error}") from None
-            self.video.capture_due(self.core.time, self.core.data)
+
+    def configure(self) -> None:
+        super().configure()
+        config = self.core.config
+        self._start_video()
         self.log_info(f"{self._who()}: MuJoCo {mujoco.__version__}, pose {config.initial_pose!r}, "
                       f"ball {config.ball}, physics timestep {config.physics_timestep} s, seed {config.seed}")
 
@@ -125,27 +121,52 @@ class NaoPlantSlave(ContractSlave):
             self.log_info(f"{self._who()}: wrote {self.video.frame_count} frames to {path}")
             self._close_video()
 
+    def _start_video(self) -> None:
+        """A new recorder for the current core (none without video.path), its first frame now."""
+        self._close_video()
+        if self.parameters["video.path"]:
+            try:
+                self.video = VideoRecorder(self.core.scene_path, self.parameters["video.path"],
+                                           self.parameters["video.fps"], self.parameters["video.width"],
+                                           self.parameters["video.height"])
+            except (ValueError, RuntimeError) as error:
+                raise ParameterError(f"{self._who()}: {error}") from None
+            self.video.capture_due(self.core.time, self.core.data)
+
     def _close_video(self) -> None:
         if self.video is not None:
             self.video.close()
             self.video = None
 
-    # -- FMU state: the full MuJoCo state and everything else the next step depends on -------------
-    def snapshot(self) -> dict:
-        if not self._configured:
-            self._configure_now()
-        return {"core": self.core.get_state(), "q_ref": self.q_ref.copy(), "parameters": dict(self.parameters),
-                "frames": self.video.frame_count if self.video is not None else 0,
-                "_configured": True, "_initialized": self._initialized}
+    # -- FMU state: the core's (the full MuJoCo state, noise, latches) and the video's length -----
+    def state_inputs(self) -> dict:
+        return dict(zip(INPUT_NAMES, self.q_ref.tolist()))
 
-    def restore(self, state: dict) -> None:
-        self.parameters = dict(state["parameters"])
-        if self.core is None or not self._configured or self.core.config != self._config():
-            self._configure_now()
-        self.core.set_state(state["core"])
-        self.q_ref = np.array(state["q_ref"], dtype=float)
-        if self.video is not None:
-            self.video.truncate(state["frames"])
-        self._configured = True
-        self._initialized = state["_initialized"]
+    def set_state_inputs(self, values: dict) -> None:
+        self.q_ref[:] = [values[name] for name in INPUT_NAMES]
 
+    def wrapper_state(self) -> dict:
+        return {"video_frames": self.video.frame_count if self.video is not None else 0}
+
+    def check_wrapper_state(self, fields) -> int:
+        return StateReader(fields, self.model_identifier, ("video_frames",), "state.wrapper").integer(
+            "video_frames", low=0)
+
+    def apply_wrapper_state(self, video_frames: int, new_core: bool) -> None:
+        """The video is a by-product, not simulation state: rolled back in its own recorder, and
+        started afresh (from the restored time on) when the core was replaced."""
+        if not new_core:
+            if self.video is not None:
+                try:
+                    self.video.truncate(video_frames)
+                except RuntimeError as error:       # the render worker is gone
+                    self._close_video()
+                    self.log_warning(f"{self._who()}: no video after fmi2SetFMUstate: {error}")
+            return
+        self._close_video()
+        if self.core is None:
+            return                                  # configure() starts it with the core
+        try:
+            self._start_video()
+        except ParameterError as error:
+            self.log_warning(f"{self._who()}: no video after fmi2SetFMUstate: {error}")

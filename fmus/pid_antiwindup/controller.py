@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass
 from types import MappingProxyType
 from typing import Any, Mapping
 
+from ..fmu_runtime.state_fields import StateReader, plain
 from ..nao_description import aldebaran, poses
 from .pid_law import PidGains, PidState, pid_step
 
@@ -131,6 +132,27 @@ class PidController:
         self._ticks = 0
         _check_u_ff(u_ff)
         self._outputs = {"arm_cmd": float(u_ff), "error": 0.0, "u": 0.0}
+        self._parameters_data = plain(parameters)    # in every state: set_state refuses another PID's
+
+    # --- state: the integrator, the derivative's memory, the outputs -------------------------
+    STATE_KEYS = ("parameters", "integral", "previous_error", "ticks", "outputs")
+
+    def get_state(self) -> dict[str, Any]:
+        return {"parameters": dict(self._parameters_data), "integral": self._state.integral,
+                "previous_error": self._state.previous_error, "ticks": self._ticks, "outputs": dict(self._outputs)}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a `get_state()` of a PID with the same parameters (ValueError naming the field
+        otherwise; nothing changes then)."""
+        fields = StateReader(state, "pid_antiwindup", self.STATE_KEYS)
+        fields.same("parameters", self._parameters_data)
+        pid_state = PidState(integral=fields.real("integral"), previous_error=fields.real("previous_error"))
+        ticks = fields.integer("ticks", low=0)
+        outputs = fields.reals("outputs", OUTPUTS)
+        if abs(outputs["arm_cmd"]) > JOINT_LIMIT:
+            raise fields.error(f"state.outputs.arm_cmd = {outputs['arm_cmd']!r} rad is outside the ShoulderPitch "
+                               f"joint limits +-{JOINT_LIMIT!r} rad")
+        self._state, self._ticks, self._outputs = pid_state, ticks, outputs
 
     @property
     def time(self) -> float:

@@ -49,12 +49,12 @@ class PidAntiwindupSlave(ContractSlave):
         self.add_real("u", "output", "Controller output: arm deflection from u_ff (positive = backward)",
                       unit="rad", getter=lambda: self.core.outputs()["u"])
 
-    def configure(self) -> None:
+    def build_core(self) -> PidController:
         try:
             parameters = PidParameters(**self.parameter_values)
         except ValueError as error:
             raise ParameterError(f"{self._who()}: {error}") from error
-        self.core = PidController(parameters, u_ff=self.u_ff)
+        return PidController(parameters, u_ff=self.u_ff)
 
     def step(self, current_time: float, step_size: float) -> None:
         try:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fmu_runtime.state_fields import StateReader, copied, plain
 from ..nao_description import aldebaran, robot
 from . import thesis_model as tm
 from .body_part_com import BodyPartCom
@@ -78,6 +79,7 @@ class TorqueModel:
         self.raw_moments: dict[str, float] = {}      # before the low-pass filters (diagnostics)
         self.ticks = 0
         self._outputs = self._rest_outputs()
+        self._parameters_data = plain(p)             # in every state: set_state refuses another model's
 
     # --- the core protocol ---------------------------------------------------------------------
     @property
@@ -91,6 +93,41 @@ class TorqueModel:
         self._accept(inputs)
         self._outputs = self._evaluate()
         self.ticks += 1
+
+    # --- state (plain data: filter memories, difference quotients, trackers, last inputs) -------
+    STATE_KEYS = ("parameters", "ticks", "inputs", "outputs", "raw_moments", "differences", "filters", "cart_table",
+                  "rigid_body")
+
+    def get_state(self) -> dict:
+        """Everything the next steps depend on, as plain data; the Pinocchio model and data are
+        not in it (rebuilt from nao.xml, placed anew at every step)."""
+        return {"parameters": copied(self._parameters_data), "ticks": self.ticks, "inputs": dict(self.inputs),
+                "outputs": dict(self._outputs), "raw_moments": {k: float(v) for k, v in self.raw_moments.items()},
+                "differences": self.differences.get_state(),
+                "filters": {name: f.get_state() for name, f in self.filters.items()},
+                "cart_table": self.cart_table.get_state(), "rigid_body": self.rigid_body.get_state()}
+
+    def set_state(self, state: Mapping) -> None:
+        """Restore a `get_state()` of a model with the same parameters; every field is checked
+        (ValueError naming it) before anything changes."""
+        fields = StateReader(state, "torque_model", self.STATE_KEYS)
+        fields.same("parameters", self._parameters_data)
+        ticks = fields.integer("ticks", low=0)
+        inputs = fields.reals("inputs", INPUT_NAMES)
+        outputs = fields.reals("outputs", OUTPUT_NAMES)
+        raw = fields.state["raw_moments"]
+        raw_moments = fields.reals("raw_moments", self.filters if raw else ())   # empty before the first step
+        filters = fields.section("filters", self.filters)
+        installers = [self.differences.prepare_state(fields.section("differences", BackwardDifference.STATE_KEYS),
+                                                     (len(JOINT_INPUTS),))]
+        installers += [f.prepare_state(filters.section(name, FirstOrderLowPass.STATE_KEYS), None)
+                       for name, f in self.filters.items()]
+        installers.append(self.cart_table.prepare_state(fields.section("cart_table", CartTable.STATE_KEYS)))
+        installers.append(self.rigid_body.prepare_state(fields.section("rigid_body", RigidBodyZmp.STATE_KEYS)))
+
+        for install in installers:
+            install()
+        self.ticks, self.inputs, self._outputs, self.raw_moments = ticks, inputs, outputs, raw_moments
 
     # --- inputs ----------------------------------------------------------------------------------
     def _accept(self, inputs: Mapping[str, float]) -> None:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..fmu_runtime.state_fields import StateReader
+
 
 class BackwardDifference:
     """Rates and accelerations of a vector signal by backward difference quotients (5.1.6)."""
@@ -29,3 +31,25 @@ class BackwardDifference:
         acceleration = (rate - self._previous_rate) / self.dt
         self._previous, self._previous_rate = x, rate
         return rate, acceleration
+
+    STATE_KEYS = ("previous", "previous_rate")
+
+    def get_state(self) -> dict:
+        # a scalar signal's rate is a numpy scalar: stored as a 0-d array, the same arithmetic
+        return {"previous": _array_or_none(self._previous), "previous_rate": _array_or_none(self._previous_rate)}
+
+    def prepare_state(self, fields: StateReader, shape: tuple):
+        """Check a state of a signal of `shape` (() for a scalar); returns its installer."""
+        previous, rate = fields.array("previous", shape, finite=True, optional=True), \
+            fields.array("previous_rate", shape, finite=True, optional=True)
+        if (previous is None) != (rate is None):
+            raise fields.error(f"{fields.path}: previous and previous_rate must both be None or both be set")
+
+        def install() -> None:
+            self._previous, self._previous_rate = previous, rate
+
+        return install
+
+
+def _array_or_none(value):
+    return None if value is None else np.array(value, dtype=float)

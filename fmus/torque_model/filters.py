@@ -9,7 +9,9 @@
   estimate its joint velocities and accelerations from quantised encoder angles.
 
 Every filter starts at rest on its first input (no start-up transient) unless `initial`
-is given.
+is given. Each has `get_state()` (plain data: its memory, None before the first input) and
+`prepare_state(fields, shape)`, which checks a state (a StateReader; `shape` of the channels,
+None for a scalar filter) and returns the function that installs it.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ..fmu_runtime.state_fields import StateReader, copied
 
 TAU_MEANINGS = ("smoothing_factor", "time_constant")
 
@@ -54,6 +58,15 @@ class FirstOrderLowPass:
         else:
             self.state = self.coefficient * self.state + (1.0 - self.coefficient) * x
         return self.state if isinstance(self.state, float) else self.state.copy()
+
+    STATE_KEYS = ("state",)
+
+    def get_state(self) -> dict:
+        return {"state": copied(self.state)}
+
+    def prepare_state(self, fields: StateReader, shape: tuple | None):
+        state = fields.memory("state", shape)
+        return lambda: setattr(self, "state", state)
 
 
 def _as_state(x):
@@ -96,6 +109,18 @@ class ButterworthLowPass:
         y = b0 * x + z1
         self._z = [b1 * x - a1 * y + z2, b2 * x - a2 * y]
         return y if isinstance(y, float) else y.copy()
+
+    STATE_KEYS = ("z1", "z2")
+
+    def get_state(self) -> dict:
+        z1, z2 = (None, None) if self._z is None else self._z
+        return {"z1": copied(z1), "z2": copied(z2)}
+
+    def prepare_state(self, fields: StateReader, shape: tuple | None):
+        z1, z2 = fields.memory("z1", shape), fields.memory("z2", shape)
+        if (z1 is None) != (z2 is None):
+            raise fields.error(f"{fields.path}: z1 and z2 must both be None (not started) or both be set")
+        return lambda: setattr(self, "_z", None if z1 is None else [z1, z2])
 
 
 class ConstantAccelerationTracker:
@@ -144,3 +169,13 @@ class ConstantAccelerationTracker:
         predicted = self.state @ self.transition.T
         self.state = predicted + np.outer(measured - predicted[:, 0], self.gain)
         return self.state[:, 0].copy(), self.state[:, 1].copy(), self.state[:, 2].copy()
+
+    STATE_KEYS = ("state",)
+
+    def get_state(self) -> dict:
+        return {"state": copied(self.state)}
+
+    def prepare_state(self, fields: StateReader, channels: int):
+        """`channels`: the number of tracked signals (rows of the (angle, rate, acceleration) state)."""
+        state = fields.memory("state", (channels, 3))
+        return lambda: setattr(self, "state", state)

@@ -33,7 +33,6 @@ class TorqueModelSlave(ContractSlave):
     bundle = ("nao_description",)
     requirements = ("numpy>=1.26,<3", "pin>=3.4,<5")
     not_bundled = ("evaluation.py",)   # the closed-loop evaluation (plant + kick generator): not FMU code
-    state_attributes = ("core", "values")
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -61,12 +60,17 @@ class TorqueModelSlave(ContractSlave):
                       getter=lambda: self.input_values[name],
                       setter=lambda v: self.input_values.__setitem__(name, v))
 
-    def configure(self) -> None:
+    def build_core(self) -> TorqueModel:
         try:
-            self.core = TorqueModel(TorqueModelParameters(**self.parameter_values),
-                                    self.bundled_package_dir("nao_description"))
+            return TorqueModel(TorqueModelParameters(**self.parameter_values), self.bundled_package_dir("nao_description"))
         except ValueError as error:
             raise ParameterError(f"{self._who()}: {error}") from None
+
+    def configure(self) -> None:
+        super().configure()
+        self.values = self.core.outputs()
+
+    def after_restore(self) -> None:
         self.values = self.core.outputs()
 
     def check_step(self, current_time: float, step_size: float) -> None:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..fmu_runtime.state_fields import StateReader, copied
 from ..nao_description import aldebaran
 from .filters import ButterworthLowPass, ConstantAccelerationTracker
 from .kinematics import SUPPORT_LEG, NaoKinematics
@@ -166,3 +167,31 @@ class RigidBodyZmp:
             contacts.append(points[:, :2])
         self.polygon = convex_hull(np.vstack(contacts))
         return self.polygon
+
+    # --- state (the core protocol's get_state/set_state, via TorqueModel) ----------------------
+    STATE_KEYS = ("tracker", "low_pass_kinematic", "low_pass_imu", "previous_gyro", "unclamped", "polygon")
+
+    def get_state(self) -> dict:
+        """The filters' memories and the last step's diagnostics; the kinematics is scratch space,
+        placed anew at every step."""
+        return {"tracker": self.tracker.get_state(), "low_pass_kinematic": self.low_pass_kinematic.get_state(),
+                "low_pass_imu": self.low_pass_imu.get_state(), "previous_gyro": copied(self.previous_gyro),
+                "unclamped": self.unclamped.copy(), "polygon": self.polygon.copy()}
+
+    def prepare_state(self, fields: StateReader):
+        installers = [
+            self.tracker.prepare_state(fields.section("tracker", self.tracker.STATE_KEYS), len(self.kinematics.v_index)),
+            self.low_pass_kinematic.prepare_state(fields.section("low_pass_kinematic", ButterworthLowPass.STATE_KEYS),
+                                                  (3,)),
+            self.low_pass_imu.prepare_state(fields.section("low_pass_imu", ButterworthLowPass.STATE_KEYS), (3,)),
+        ]
+        previous_gyro = fields.memory("previous_gyro", (3,))
+        unclamped = fields.array("unclamped", (2,), finite=True)
+        polygon = fields.array("polygon", (None, 2), finite=True)
+
+        def install() -> None:
+            for done in installers:
+                done()
+            self.previous_gyro, self.unclamped, self.polygon = previous_gyro, unclamped, polygon
+
+        return install

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from ..fmu_runtime.state_fields import StateReader
 from ..nao_description import aldebaran
 from .differentiation import BackwardDifference
 from .filters import ButterworthLowPass
@@ -32,6 +33,24 @@ class CartTable:
         _, x_dd_raw = self.difference(x_com)
         self.x_dd = float(self.low_pass(x_dd_raw))
         return cart_table_zmp(x_com, z_com_ankle + aldebaran.FOOT_HEIGHT, self.x_dd, self.g)
+
+    STATE_KEYS = ("difference", "low_pass", "x_dd")
+
+    def get_state(self) -> dict:
+        return {"difference": self.difference.get_state(), "low_pass": self.low_pass.get_state(), "x_dd": self.x_dd}
+
+    def prepare_state(self, fields: StateReader):
+        install_difference = self.difference.prepare_state(
+            fields.section("difference", self.difference.STATE_KEYS), ())      # x_com: a scalar
+        install_low_pass = self.low_pass.prepare_state(fields.section("low_pass", self.low_pass.STATE_KEYS), None)
+        x_dd = fields.real("x_dd")
+
+        def install() -> None:
+            install_difference()
+            install_low_pass()
+            self.x_dd = x_dd
+
+        return install
 
 
 def fsr_reference_moment(fsr_kg: Mapping[str, float], g: float = aldebaran.G) -> float:

@@ -74,7 +74,8 @@ def test_state_rollback_is_exact_and_serialisable(echo):
     step(inst, 0.01)
     after = inst.get("y", "steps")
     inst.slave.setFMUstate(saved)
-    assert inst.get("steps") == [1]
+    assert inst.get("steps", "u") == [1, 1.0], "the input is part of the state"
+    inst.set(u=2.0)
     step(inst, 0.01)
     assert inst.get("y", "steps") == after
     data = inst.slave.serializeFMUstate(saved)

@@ -2,6 +2,7 @@
 
 from ..fmu_runtime.errors import ParameterError
 from ..fmu_runtime.slave import ContractSlave
+from ..fmu_runtime.state_fields import StateReader
 
 BUILD_VARIANT = 1.0   # the tests rewrite this to build two different FMUs of one name
 
@@ -11,6 +12,14 @@ class EchoCore:
         self.gain = gain
         self.y = 0.0
         self.steps = 0
+
+    def get_state(self) -> dict:
+        return {"gain": self.gain, "y": self.y, "steps": self.steps}
+
+    def set_state(self, state: dict) -> None:
+        fields = StateReader(state, "echo", ("gain", "y", "steps"))
+        fields.same("gain", self.gain)
+        self.y, self.steps = fields.real("y"), fields.integer("steps", low=0)
 
 
 class EchoSlave(ContractSlave):
@@ -29,10 +38,13 @@ class EchoSlave(ContractSlave):
         self.add_integer("steps", "output", "Steps taken", getter=lambda: self.core.steps)
         self.add_real("variant", "output", "Which build this is", getter=lambda: BUILD_VARIANT)
 
-    def configure(self) -> None:
+    def build_core(self) -> EchoCore:
         if self.gain < 0:
             raise ParameterError(f"{self._who()}: parameter gain = {self.gain} must be >= 0")
-        self.core = EchoCore(self.gain)
+        return EchoCore(self.gain)
+
+    def configure(self) -> None:
+        super().configure()
         self.log_info(f"{self._who()}: configured, 100% ready")
 
     def step(self, current_time: float, step_size: float) -> None:

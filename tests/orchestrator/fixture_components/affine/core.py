@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..fmu_runtime.state_fields import StateReader, plain
+
 STEP = 0.01
 
 
@@ -50,3 +52,13 @@ class Affine:
         self.level = inputs["level"]
         self.flag = inputs["flag"]
         self.count += 1
+
+    def get_state(self) -> dict:
+        return {"parameters": plain(self.parameters), "y": self.y, "count": self.count, "level": self.level,
+                "flag": self.flag}
+
+    def set_state(self, state: dict) -> None:
+        fields = StateReader(state, "affine", ("parameters", "y", "count", "level", "flag"))
+        fields.same("parameters", plain(self.parameters))
+        values = fields.real("y"), fields.integer("count", low=0), fields.integer("level"), fields.boolean("flag")
+        self.y, self.count, self.level, self.flag = values

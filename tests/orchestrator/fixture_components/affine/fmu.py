@@ -36,9 +36,9 @@ class AffineSlave(ContractSlave):
         self.add_integer("level_out", "output", "level at the last step", getter=lambda: self.core.level)
         self.add_boolean("flag_out", "output", "flag at the last step", getter=lambda: self.core.flag)
 
-    def configure(self) -> None:
+    def build_core(self) -> Affine:
         try:
-            self.core = Affine(AffineParameters(**self.params))
+            return Affine(AffineParameters(**self.params))
         except ValueError as error:
             raise ParameterError(f"{self._who()}: {error}") from None
 
