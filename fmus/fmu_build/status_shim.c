@@ -22,13 +22,18 @@
  *     destructors run (see `finalize_at_exit` below);
  *   - in a host that has no Python runtime (one that is not Python), loads the Python the
  *     FMU was built for before pythonfmu's library, or says in one fmi2Fatal line what is
- *     missing and what to set (see `ensure_python_runtime` below).
+ *     missing and what to set (see `ensure_python_runtime` below);
+ *   - guards the FMU state calls (see "FMU states" below): it checks serialised bytes
+ *     (magic, format, this instance's GUID, length, CRC-32) before Python sees them, and
+ *     hands out only its own wrappers of pythonfmu's states, so that a pointer it did not
+ *     make (another FMU's state, a freed one) is refused without being dereferenced.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <errno.h>
 #include <pthread.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -81,6 +86,7 @@ typedef struct {
 static InnerApi inner;
 static void (*inner_finalize)(void);  /* pythonfmu's finalizePythonInterpreter */
 static char inner_load_error[1024] = "";
+static char model_identifier[256] = "";  /* this library's file name less ".so" */
 static pthread_once_t inner_once = PTHREAD_ONCE_INIT;
 
 /* One instance: the inner component and the callbacks the inner library calls. */
@@ -89,6 +95,7 @@ typedef struct {
     fmi2CallbackFunctions host;        /* the importer's callbacks */
     fmi2CallbackFunctions for_inner;   /* ours, handed to the inner library (must outlive it) */
     char *instance_name;
+    char *guid;                        /* fmuGUID of fmi2Instantiate: the FMU its states belong to */
     fmi2Boolean logging_on;
     int error_marked;                  /* the current call reported an fmi2Error */
     int dead;                          /* the inner instance answered fmi2Fatal */
@@ -140,6 +147,10 @@ static void load_inner(void) {
     }
     char path[4096];
     snprintf(path, sizeof path, "%s", self.dli_fname);
+    const char *base = strrchr(path, '/');
+    snprintf(model_identifier, sizeof model_identifier, "%.*s", (int)sizeof model_identifier - 1, base ? base + 1 : path);
+    size_t stem = strlen(model_identifier);
+    if (stem > 3 && strcmp(model_identifier + stem - 3, ".so") == 0) model_identifier[stem - 3] = '\0';
     size_t n = strlen(path);
     if (n > 3 && strcmp(path + n - 3, ".so") == 0) path[n - 3] = '\0';
     strncat(path, INNER_LIBRARY_SUFFIX, sizeof path - strlen(path) - 1);
@@ -435,6 +446,24 @@ static void log_verbatim(const fmi2CallbackFunctions *functions, fmi2String inst
     functions->logger(functions->componentEnvironment, instance_name, status, category, escaped);
 }
 
+/* Pass `text` to the host's logger with '%' escaped as "%%". */
+static void log_escaped(Shim *shim, fmi2String instance_name, fmi2Status status, fmi2String category,
+                        const char *text) {
+    size_t n = strlen(text), percents = 0;
+    for (size_t i = 0; i < n; i++) percents += text[i] == '%';
+    char *escaped = malloc(n + percents + 1);
+    if (!escaped) return;
+    char *out = escaped;
+    for (size_t i = 0; i < n; i++) {
+        *out++ = text[i];
+        if (text[i] == '%') *out++ = '%';
+    }
+    *out = '\0';
+    shim->host.logger(shim->host.componentEnvironment, instance_name ? instance_name : shim->instance_name,
+                      status, category ? category : "logAll", escaped);
+    free(escaped);
+}
+
 /* The logger the inner library calls. pythonfmu passes the message as the format string
  * with no arguments, so it is used verbatim. */
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance_name, fmi2Status status,
@@ -449,19 +478,20 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance_name, 
         text += sizeof ERROR_MARKER - 1;
     }
     if (status == fmi2OK && !shim->logging_on) return;
-    size_t n = strlen(text), percents = 0;
-    for (size_t i = 0; i < n; i++) percents += text[i] == '%';
-    char *escaped = malloc(n + percents + 1);
-    if (!escaped) return;
-    char *out = escaped;
-    for (size_t i = 0; i < n; i++) {
-        *out++ = text[i];
-        if (text[i] == '%') *out++ = '%';
-    }
-    *out = '\0';
-    shim->host.logger(shim->host.componentEnvironment, instance_name ? instance_name : shim->instance_name,
-                      status, category ? category : "logAll", escaped);
-    free(escaped);
+    log_escaped(shim, instance_name, status, category, text);
+}
+
+/* A message of the shim's own, "<model> '<instance>': " + the formatted text, always shown. */
+static void shim_log(Shim *shim, fmi2Status status, const char *format, ...) {
+    if (!shim || !shim->host.logger) return;
+    char text[2048];
+    int used = snprintf(text, sizeof text, "%s '%s': ", model_identifier, shim->instance_name);
+    if (used < 0 || (size_t)used >= sizeof text) used = 0;
+    va_list args;
+    va_start(args, format);
+    vsnprintf(text + used, sizeof text - (size_t)used, format, args);
+    va_end(args);
+    log_escaped(shim, NULL, status, status >= fmi2Error ? "logStatusError" : "logAll", text);
 }
 
 static fmi2Status finish(Shim *shim, fmi2Status status) {
@@ -491,6 +521,270 @@ static fmi2Status refuse_dead(Shim *shim) {
         return finish(shim, inner.call);              \
     } while (0)
 
+/* ---- FMU states ------------------------------------------------------------------------
+ *
+ * pythonfmu 0.7 hands out the Python object of `_get_fmu_state` itself as the fmi2FMUstate,
+ * casts whatever pointer a host passes back to a PyObject (fmi2SetFMUstate, ...FreeFMUstate,
+ * ...SerializeFMUstate), and answers fmi2Fatal for any exception in `_fmu_state_from_bytes`,
+ * which it calls on the class, with no instance to log to. So the shim:
+ *
+ *   - wraps every state it hands out in a StateBox (magic, the owner's GUID, pythonfmu's
+ *     state) and keeps the live boxes in a registry: a pointer that is not in it (another
+ *     FMU's state, a freed one, garbage) is refused with fmi2Error and never dereferenced;
+ *     a state of another instance of this FMU with the same GUID is accepted;
+ *   - checks serialised bytes before Python sees them (layout of fmus/fmu_runtime/
+ *     state_codec.py: magic, format, CRC-32 of the payload, its length, GUID, model
+ *     identifier), then asks the Python side for the bytes of what it decoded: a state it
+ *     accepted gives the bytes back, one it refused gives STATE_REJECTED_MAGIC + the reason,
+ *     which is logged and answered with fmi2Error;
+ *   - serialises each state once (the size and the bytes come from the same copy) and never
+ *     copies more than it has into the host's buffer;
+ *   - frees an instance's states with it (fmi2FreeInstance frees all its memory).
+ */
+#define STATE_BOX_MAGIC 0x5453544bu      /* "KTST" */
+#define STATE_FORMAT_VERSION 1u
+#define STATE_NAME_FIELD 64
+#define STATE_HEADER_SIZE (8 + 4 + 4 + 8 + 2 * STATE_NAME_FIELD)
+static const unsigned char STATE_MAGIC[8] = {'N', 'K', 'F', 'M', 'U', 'S', 'T', '\0'};
+static const unsigned char STATE_REJECTED_MAGIC[8] = {'N', 'K', 'R', 'E', 'J', 'C', 'T', '\0'};
+
+typedef struct {
+    uint32_t magic;          /* STATE_BOX_MAGIC while registered */
+    Shim *owner;             /* the instance that made `inner`; it frees the box at the latest */
+    char *guid;              /* the GUID of the FMU the state belongs to */
+    fmi2FMUstate inner;      /* pythonfmu's state (a Python object) */
+    fmi2Byte *bytes;         /* its serialised form once asked for, else NULL */
+    size_t size;
+} StateBox;
+
+static pthread_mutex_t states_lock = PTHREAD_MUTEX_INITIALIZER;
+static StateBox **live_states;
+static size_t live_count, live_capacity;
+
+static uint32_t crc_table[256];
+static pthread_once_t crc_once = PTHREAD_ONCE_INIT;
+
+static void make_crc_table(void) {  /* CRC-32 of zlib and PNG: reflected polynomial 0xEDB88320 */
+    for (uint32_t i = 0; i < 256; i++) {
+        uint32_t c = i;
+        for (int k = 0; k < 8; k++) c = c & 1 ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+        crc_table[i] = c;
+    }
+}
+
+static uint32_t crc32_of(const unsigned char *data, size_t n) {
+    pthread_once(&crc_once, make_crc_table);
+    uint32_t c = 0xFFFFFFFFu;
+    for (size_t i = 0; i < n; i++) c = crc_table[(c ^ data[i]) & 0xFF] ^ (c >> 8);
+    return c ^ 0xFFFFFFFFu;
+}
+
+static uint64_t little_endian(const unsigned char *p, int bytes) {
+    uint64_t v = 0;
+    for (int i = bytes - 1; i >= 0; i--) v = (v << 8) | p[i];
+    return v;
+}
+
+/* A NUL-padded name field of the header as a C string; 0 if it is not one. */
+static int name_field(const unsigned char *field, char out[STATE_NAME_FIELD + 1]) {
+    memcpy(out, field, STATE_NAME_FIELD);
+    out[STATE_NAME_FIELD] = '\0';
+    size_t n = strlen(out);
+    if (n == STATE_NAME_FIELD) return 0;
+    for (size_t i = n; i < STATE_NAME_FIELD; i++)
+        if (field[i] != 0) return 0;
+    return 1;
+}
+
+/* NULL if `bytes` are a serialised state of this instance's FMU, else why not (in `why`). */
+static const char *state_header_problem(const Shim *shim, const fmi2Byte *data, size_t size, char *why, size_t n) {
+    const unsigned char *bytes = (const unsigned char *)data;
+    char guid[STATE_NAME_FIELD + 1], model[STATE_NAME_FIELD + 1];
+    if (!bytes || size < STATE_HEADER_SIZE) {
+        snprintf(why, n, "%zu bytes are too short for a serialised FMU state (its header alone has %d)", size,
+                 STATE_HEADER_SIZE);
+    } else if (memcmp(bytes, STATE_MAGIC, sizeof STATE_MAGIC) != 0) {
+        snprintf(why, n, "these bytes are not a serialised FMU state of this project (no magic number)");
+    } else if (little_endian(bytes + 8, 4) != STATE_FORMAT_VERSION) {
+        snprintf(why, n, "state format %llu, this FMU reads format %u",
+                 (unsigned long long)little_endian(bytes + 8, 4), STATE_FORMAT_VERSION);
+    } else if (little_endian(bytes + 16, 8) != size - STATE_HEADER_SIZE) {
+        snprintf(why, n, "the header announces %llu payload bytes, there are %zu (truncated or padded)",
+                 (unsigned long long)little_endian(bytes + 16, 8), size - STATE_HEADER_SIZE);
+    } else if (!name_field(bytes + 24, guid) || !name_field(bytes + 24 + STATE_NAME_FIELD, model)) {
+        snprintf(why, n, "the header's GUID or model identifier is not NUL-padded text");
+    } else if (strcmp(model, model_identifier) != 0) {
+        snprintf(why, n, "state of %s (guid %s) given to %s (guid %s)", model, guid, model_identifier, shim->guid);
+    } else if (strcmp(guid, shim->guid) != 0) {
+        snprintf(why, n, "state of another build of %s (guid %s), this instance's guid is %s", model, guid,
+                 shim->guid);
+    } else if (crc32_of(bytes + STATE_HEADER_SIZE, size - STATE_HEADER_SIZE) != little_endian(bytes + 12, 4)) {
+        snprintf(why, n, "the payload's CRC-32 does not match its header (corrupted)");
+    } else {
+        return NULL;
+    }
+    return why;
+}
+
+static int register_state(StateBox *box) {
+    pthread_mutex_lock(&states_lock);
+    int ok = 1;
+    if (live_count == live_capacity) {
+        size_t capacity = live_capacity ? 2 * live_capacity : 16;
+        StateBox **grown = realloc(live_states, capacity * sizeof *grown);
+        if (grown) {
+            live_states = grown;
+            live_capacity = capacity;
+        } else {
+            ok = 0;
+        }
+    }
+    if (ok) {
+        box->magic = STATE_BOX_MAGIC;
+        live_states[live_count++] = box;
+    }
+    pthread_mutex_unlock(&states_lock);
+    return ok;
+}
+
+/* The registered box at address `pointer`, compared as a number only; NULL if none. */
+static StateBox *registered(const void *pointer) {
+    StateBox *found = NULL;
+    pthread_mutex_lock(&states_lock);
+    for (size_t i = 0; i < live_count && !found; i++)
+        if ((const void *)live_states[i] == pointer) found = live_states[i];
+    pthread_mutex_unlock(&states_lock);
+    return found && found->magic == STATE_BOX_MAGIC ? found : NULL;
+}
+
+static void unregister_state(StateBox *box) {
+    pthread_mutex_lock(&states_lock);
+    for (size_t i = 0; i < live_count; i++) {
+        if (live_states[i] == box) {
+            live_states[i] = live_states[--live_count];
+            break;
+        }
+    }
+    box->magic = 0;
+    pthread_mutex_unlock(&states_lock);
+}
+
+/* A state of this FMU that `shim` may use, or NULL after logging why not (`call` names the call). */
+static StateBox *usable_state(Shim *shim, fmi2FMUstate state, const char *call) {
+    StateBox *box = registered(state);
+    if (!box) {
+        shim_log(shim, fmi2Error, "%s refused: %p is not a live FMU state of %s (another FMU's, a freed one, or "
+                 "none); it was not read", call, state, model_identifier);
+    } else if (strcmp(box->guid, shim->guid) != 0) {
+        shim_log(shim, fmi2Error, "%s refused: the state belongs to guid %s, this instance is guid %s", call,
+                 box->guid, shim->guid);
+        box = NULL;
+    }
+    return box;
+}
+
+/* Release pythonfmu's state and the cached bytes of a box (through `via`, unless it is dead,
+ * when the Python object is left alone: pythonfmu has released that instance). */
+static void release_inner(StateBox *box, Shim *via) {
+    if (box->inner && via && !via->dead) inner.FreeFMUstate(via->component, &box->inner);
+    box->inner = NULL;
+    free(box->bytes);
+    box->bytes = NULL;
+    box->size = 0;
+}
+
+static void free_box(StateBox *box, Shim *via) {
+    release_inner(box, via);
+    free(box->guid);
+    free(box);
+}
+
+/* A new box of `inner_state` owned by `shim`, registered; NULL (inner state released) if out of memory. */
+static StateBox *new_box(Shim *shim, fmi2FMUstate inner_state) {
+    StateBox *box = calloc(1, sizeof *box);
+    if (box) {
+        box->owner = shim;
+        box->inner = inner_state;
+        box->guid = strdup(shim->guid);
+    }
+    if (!box || !box->guid || !register_state(box)) {
+        if (box)
+            free_box(box, shim);
+        else if (inner_state)
+            inner.FreeFMUstate(shim->component, &inner_state);
+        shim_log(shim, fmi2Error, "out of memory for an FMU state");
+        return NULL;
+    }
+    return box;
+}
+
+/* Put a state pythonfmu just made into *state: into the box already there if it is a live
+ * state of this FMU (FMI 2.0: the host passes one back for re-use), else into a new one. */
+static fmi2Status hand_out(Shim *shim, fmi2FMUstate inner_state, fmi2FMUstate *state) {
+    StateBox *box = *state ? registered(*state) : NULL;
+    if (box && strcmp(box->guid, shim->guid) == 0) {
+        release_inner(box, shim);
+        box->inner = inner_state;
+        box->owner = shim;
+        return fmi2OK;
+    }
+    box = new_box(shim, inner_state);
+    if (!box) return fmi2Error;
+    *state = box;
+    return fmi2OK;
+}
+
+/* The box's serialised bytes, made once; fmi2Error (logged) if the Python side could not
+ * give a state's bytes: then it gave STATE_REJECTED_MAGIC and the reason. */
+static fmi2Status state_bytes(Shim *shim, StateBox *box, const char *call) {
+    if (box->bytes) return fmi2OK;
+    size_t n = 0;
+    shim->error_marked = 0;
+    fmi2Status status = finish(shim, inner.SerializedFMUstateSize(shim->component, box->inner, &n));
+    if (status >= fmi2Error) return status;
+    fmi2Byte *bytes = malloc(n ? n : 1);
+    if (!bytes) {
+        shim_log(shim, fmi2Error, "%s: out of memory for %zu bytes of FMU state", call, n);
+        return fmi2Error;
+    }
+    status = finish(shim, inner.SerializeFMUstate(shim->component, box->inner, bytes, n));
+    if (status >= fmi2Error) {
+        free(bytes);
+        return status;
+    }
+    if (n >= STATE_HEADER_SIZE && memcmp(bytes, STATE_MAGIC, sizeof STATE_MAGIC) == 0) {
+        box->bytes = bytes;
+        box->size = n;
+        return fmi2OK;
+    }
+    size_t skip = sizeof STATE_REJECTED_MAGIC;
+    if (n >= skip && memcmp(bytes, STATE_REJECTED_MAGIC, skip) == 0)
+        shim_log(shim, fmi2Error, "%s refused: %.*s", call, (int)(n - skip < 1500 ? n - skip : 1500),
+                 (const char *)bytes + skip);
+    else
+        shim_log(shim, fmi2Error, "%s refused: the state's %zu serialised bytes lack their header", call, n);
+    free(bytes);
+    return fmi2Error;
+}
+
+/* Free every state `shim` owns (at fmi2FreeInstance). */
+static void free_states_of(Shim *shim) {
+    for (;;) {
+        StateBox *box = NULL;
+        pthread_mutex_lock(&states_lock);
+        for (size_t i = 0; i < live_count && !box; i++) {
+            if (live_states[i]->owner == shim) {
+                box = live_states[i];
+                live_states[i] = live_states[--live_count];
+                box->magic = 0;
+            }
+        }
+        pthread_mutex_unlock(&states_lock);
+        if (!box) return;
+        free_box(box, shim);
+    }
+}
+
 /* ---- FMI 2.0 API ---------------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -519,13 +813,17 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     shim->for_inner.logger = shim_logger;
     shim->for_inner.componentEnvironment = shim;
     shim->instance_name = strdup(instanceName ? instanceName : "");
+    shim->guid = strdup(fmuGUID ? fmuGUID : "");
     shim->logging_on = loggingOn;
-    StartEnvironment environment;
-    enter_start_environment(&environment);
-    shim->component = inner.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &shim->for_inner,
-                                        visible, fmi2True);
-    leave_start_environment(&environment);
+    if (shim->instance_name && shim->guid) {
+        StartEnvironment environment;
+        enter_start_environment(&environment);
+        shim->component = inner.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &shim->for_inner,
+                                            visible, fmi2True);
+        leave_start_environment(&environment);
+    }
     if (!shim->component) {
+        free(shim->guid);
         free(shim->instance_name);
         free(shim);
         return NULL;
@@ -536,7 +834,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c) {
     Shim *shim = SHIM(c);
     if (!shim) return;
+    free_states_of(shim);                                   /* its FMU states die with it */
     if (!shim->dead) inner.FreeInstance(shim->component);  /* a dead one would double-free */
+    free(shim->guid);
     free(shim->instance_name);
     free(shim);
 }
@@ -585,18 +885,125 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     FORWARD(SetString(shim->component, vr, nvr, value));
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) { FORWARD(GetFMUstate(shim->component, state)); }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) { FORWARD(SetFMUstate(shim->component, state)); }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) { FORWARD(FreeFMUstate(shim->component, state)); }
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    Shim *shim = SHIM(c);
+    if (!shim) return fmi2Error;
+    if (shim->dead) return refuse_dead(shim);
+    if (!state) {
+        shim_log(shim, fmi2Error, "fmi2GetFMUstate: FMUstate is NULL");
+        return fmi2Error;
+    }
+    fmi2FMUstate made = NULL;
+    shim->error_marked = 0;
+    fmi2Status status = finish(shim, inner.GetFMUstate(shim->component, &made));
+    if (status >= fmi2Error) {
+        if (made && !shim->dead) inner.FreeFMUstate(shim->component, &made);
+        return status;
+    }
+    fmi2Status handed = hand_out(shim, made, state);
+    return handed > status ? handed : status;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    Shim *shim = SHIM(c);
+    if (!shim) return fmi2Error;
+    if (shim->dead) return refuse_dead(shim);
+    StateBox *box = usable_state(shim, state, "fmi2SetFMUstate");
+    if (!box) return fmi2Error;
+    shim->error_marked = 0;
+    return finish(shim, inner.SetFMUstate(shim->component, box->inner));
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    Shim *shim = SHIM(c);
+    if (!shim) return fmi2Error;
+    if (shim->dead) return refuse_dead(shim);
+    if (!state || !*state) return fmi2OK;  /* FMI 2.0: nothing to free */
+    StateBox *box = usable_state(shim, *state, "fmi2FreeFMUstate");
+    if (!box) return fmi2Error;
+    unregister_state(box);
+    free_box(box, shim);
+    *state = NULL;
+    return fmi2OK;
+}
+
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    FORWARD(SerializedFMUstateSize(shim->component, state, size));
+    Shim *shim = SHIM(c);
+    if (!shim) return fmi2Error;
+    if (shim->dead) return refuse_dead(shim);
+    StateBox *box = usable_state(shim, state, "fmi2SerializedFMUstateSize");
+    if (!box) return fmi2Error;
+    if (!size) {
+        shim_log(shim, fmi2Error, "fmi2SerializedFMUstateSize: size is NULL");
+        return fmi2Error;
+    }
+    fmi2Status status = state_bytes(shim, box, "fmi2SerializedFMUstateSize");
+    if (status < fmi2Error) *size = box->size;
+    return status;
 }
+
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serializedState[], size_t size) {
-    FORWARD(SerializeFMUstate(shim->component, state, serializedState, size));
+    Shim *shim = SHIM(c);
+    if (!shim) return fmi2Error;
+    if (shim->dead) return refuse_dead(shim);
+    StateBox *box = usable_state(shim, state, "fmi2SerializeFMUstate");
+    if (!box) return fmi2Error;
+    fmi2Status status = state_bytes(shim, box, "fmi2SerializeFMUstate");
+    if (status >= fmi2Error) return status;
+    if (!serializedState || size < box->size) {
+        shim_log(shim, fmi2Error, "fmi2SerializeFMUstate: a buffer of %zu bytes cannot take the state's %zu "
+                 "(fmi2SerializedFMUstateSize)", serializedState ? size : (size_t)0, box->size);
+        return fmi2Error;
+    }
+    memcpy(serializedState, box->bytes, box->size);
+    return status;
 }
+
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *state) {
-    FORWARD(DeSerializeFMUstate(shim->component, serializedState, size, state));
+    Shim *shim = SHIM(c);
+    if (!shim) return fmi2Error;
+    if (shim->dead) return refuse_dead(shim);
+    char why[512];
+    if (!state) {
+        shim_log(shim, fmi2Error, "fmi2DeSerializeFMUstate: FMUstate is NULL");
+        return fmi2Error;
+    }
+    if (state_header_problem(shim, serializedState, size, why, sizeof why)) {
+        shim_log(shim, fmi2Error, "fmi2DeSerializeFMUstate refused: %s", why);
+        return fmi2Error;
+    }
+    fmi2FMUstate made = NULL;
+    shim->error_marked = 0;
+    fmi2Status status = finish(shim, inner.DeSerializeFMUstate(shim->component, serializedState, size, &made));
+    if (status >= fmi2Error) {
+        if (made && !shim->dead) inner.FreeFMUstate(shim->component, &made);
+        return status;
+    }
+    /* a box of its own first: the bytes tell whether the Python side accepted the payload */
+    StateBox *box = new_box(shim, made);
+    if (!box) return fmi2Error;
+    fmi2Status checked = state_bytes(shim, box, "fmi2DeSerializeFMUstate");
+    if (checked >= fmi2Error) {
+        unregister_state(box);
+        free_box(box, shim);
+        return checked;
+    }
+    StateBox *reuse = *state ? registered(*state) : NULL;
+    if (reuse && reuse != box && strcmp(reuse->guid, shim->guid) == 0) {  /* re-use the host's box */
+        release_inner(reuse, shim);
+        reuse->inner = box->inner;
+        reuse->bytes = box->bytes;
+        reuse->size = box->size;
+        reuse->owner = shim;
+        box->inner = NULL;
+        box->bytes = NULL;
+        unregister_state(box);
+        free_box(box, shim);
+    } else {
+        *state = box;
+    }
+    return checked > status ? checked : status;
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
