@@ -239,6 +239,25 @@ def test_video_is_written_at_terminate(plant_fmu, tmp_path):
     assert any("wrote 8 frames" in m.text for m in plant.inst.messages)
 
 
+def test_a_restored_state_rolls_the_video_back_with_it(plant_fmu, tmp_path):
+    path = tmp_path / "rollback.gif"
+    plant = Plant(plant_fmu, "video_state", **{"video.path": str(path), "video.fps": 25.0,
+                                               "video.width": 80, "video.height": 60})
+    turn = [dict(STAND, HeadYaw=0.05 * k)[n.split(".", 1)[1]] for k in range(30) for n in INPUT_NAMES]
+    for k in range(10):
+        plant.step(turn[23 * k:23 * k + 23])
+    saved = plant.slave.getFMUstate()                     # t = 0.1 s: frames at 0, 0.04, 0.08 s
+    for k in range(10, 30):
+        plant.step(turn[23 * k:23 * k + 23])
+    plant.slave.setFMUstate(saved)
+    plant.time = 0.1
+    for k in range(10, 20):
+        plant.step(turn[23 * k:23 * k + 23])
+    assert plant.inst.status_of(plant.slave.terminate) == FMI2_OK
+    with Image.open(path) as gif:
+        assert gif.n_frames == 6                          # and 0.12, 0.16, 0.2 s after the rollback
+
+
 def test_unstable_physics_becomes_step_error(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)             # MuJoCo's MUJOCO_LOG.TXT
     slave = NaoPlantSlave(instance_name="direct")
