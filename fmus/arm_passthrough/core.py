@@ -58,10 +58,10 @@ class ArmPassThrough:
         """Restore a `get_state()` (ValueError naming the field otherwise; nothing changes then)."""
         fields = StateReader(state, "arm_passthrough", self.STATE_KEYS)
         outputs = fields.reals("outputs", OUTPUTS)
-        try:
-            _check_u_ff(outputs["arm_cmd"])
-        except ValueError as error:
-            raise fields.error(f"state.outputs.arm_cmd: {error}") from None
+        lower, upper = ARM_LIMITS
+        if not lower <= outputs["arm_cmd"] <= upper:
+            raise fields.error(f"state.outputs.arm_cmd = {outputs['arm_cmd']!r} rad is outside the {ARM} limits "
+                               f"[{lower!r}, {upper!r}] rad")
         if outputs["u"] != 0.0:
             raise fields.error(f"state.outputs.u = {outputs['u']!r} is not 0 (the pass-through never deflects)")
         self._outputs, self._ticks = outputs, fields.integer("ticks", low=0)

@@ -197,7 +197,7 @@ class FmuStateSupport:
         model, guid = header.text("model_identifier"), header.text("guid")
         version, build = header.integer("format"), header.text("build")
         if model != own["model_identifier"]:
-            raise ValueError(f"state of {model} (guid {guid}) given to {own['model_identifier']}")
+            raise ValueError(f"state of {model} (guid {guid or '-'}) given to {own['model_identifier']}")
         if version != own["format"] or guid != own["guid"] or build != own["build"]:
             raise ValueError(f"state format {version} from build {build or '-'} (guid {guid or '-'}), this is "
                              f"format {own['format']}, build {own['build'] or '-'} (guid {own['guid'] or '-'})")

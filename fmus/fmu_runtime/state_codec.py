@@ -41,7 +41,7 @@ HEADER_SIZE = HEADER.size                  # 152
 NAME_FIELD = 64                            # bytes of the guid and model fields
 _LENGTH = struct.Struct("<Q")
 _ALIGN = 8
-_DTYPES = ("<f8", "<f4", "<i8", "<i4", "<u8", "<u4", "<u1", "|b1")   # numpy's dtype.str
+_DTYPES = ("<f8", "<f4", "<i8", "<i4", "<u8", "<u4", "|u1", "|b1")   # numpy's dtype.str
 _NON_FINITE = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
 _MAX_DIMENSIONS = 32
 
@@ -146,7 +146,13 @@ def decode(data: bytes) -> tuple[str, str, Any]:
     """(guid, model identifier, tree) of serialised state bytes; StateFormatError for anything
     else than exactly the format of `encode` (garbage, truncation, a wrong dtype, arrays that
     do not match their table)."""
-    data = bytes(data)
+    try:
+        return _decode(bytes(data))
+    except RecursionError:
+        raise StateFormatError("the state's JSON document is nested too deeply") from None
+
+
+def _decode(data: bytes) -> tuple[str, str, Any]:
     _, guid, model = read_header(data)
     payload = memoryview(data)[HEADER_SIZE:]
     if len(payload) < _LENGTH.size:

@@ -55,7 +55,9 @@ def copied(value: Any) -> Any:
 
 
 def _shown(value: Any) -> str:
-    text = repr(value)
+    if hasattr(value, "dtype") and hasattr(value, "shape"):
+        return f"<{value.dtype} array {value.shape}>"
+    text = " ".join(repr(value).split())
     return text if len(text) <= 80 else text[:77] + "..."
 
 
