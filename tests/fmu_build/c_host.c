@@ -15,6 +15,9 @@
  *   watch-real=VR[,VR...]             columns of the CSV; also watch-integer=, watch-boolean=, watch-string=
  *   row                               one CSV row now (time, then the watched variables)
  *   getenv=NAME                       print "c_host: NAME=value" (or "c_host: NAME unset") on stderr
+ *   save-state=FILE                   the FMU state into FILE (get, serialise, free: fmusim's
+ *                                     --final-fmu-state-file); load-state=FILE the reverse (deserialise,
+ *                                     set, free: its --initial-fmu-state-file)
  *
  * The CSV's header is `time,real:VR,integer:VR,...` in the order watched, printed with the first row;
  * Reals with 17 significant digits (they read back exactly), Booleans as 0/1, Strings quoted.
@@ -50,6 +53,12 @@ typedef struct {
     fmi2SetIntegerTYPE *SetInteger;
     fmi2SetBooleanTYPE *SetBoolean;
     fmi2SetStringTYPE *SetString;
+    fmi2GetFMUstateTYPE *GetFMUstate;
+    fmi2SetFMUstateTYPE *SetFMUstate;
+    fmi2FreeFMUstateTYPE *FreeFMUstate;
+    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
+    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
+    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
 } Api;
 
 typedef struct {
@@ -211,6 +220,57 @@ static int set_values(char type, const char *list) {
     return worst;
 }
 
+/* save-state=FILE: returns the worst status, *fmi_call the call that gave it (-1: FILE not written) */
+static int save_state(const char *file, const char **fmi_call) {
+    fmi2FMUstate state = NULL;
+    size_t size = 0;
+    int s = api.GetFMUstate(component, &state);
+    *fmi_call = "fmi2GetFMUstate";
+    if (s <= fmi2Warning) {
+        s = api.SerializedFMUstateSize(component, state, &size);
+        *fmi_call = "fmi2SerializedFMUstateSize";
+    }
+    fmi2Byte *bytes = s <= fmi2Warning ? malloc(size ? size : 1) : NULL;
+    if (bytes) {
+        s = api.SerializeFMUstate(component, state, bytes, size);
+        *fmi_call = "fmi2SerializeFMUstate";
+        FILE *f = s <= fmi2Warning ? fopen(file, "wb") : NULL;
+        if (f) {
+            if (fwrite(bytes, 1, size, f) != size) s = -1;
+            if (fclose(f) != 0) s = -1;
+        } else if (s <= fmi2Warning) {
+            s = -1;
+        }
+        free(bytes);
+    }
+    if (state) api.FreeFMUstate(component, &state);
+    return s;
+}
+
+/* load-state=FILE: as save_state, the other way */
+static int load_state(const char *file, const char **fmi_call) {
+    FILE *f = fopen(file, "rb");
+    if (!f) return -1;
+    fseek(f, 0, SEEK_END);
+    long size = ftell(f);
+    rewind(f);
+    fmi2Byte *bytes = malloc(size > 0 ? (size_t)size : 1);
+    int s = bytes && fread(bytes, 1, (size_t)size, f) == (size_t)size ? fmi2OK : -1;
+    fclose(f);
+    fmi2FMUstate state = NULL;
+    if (s == fmi2OK) {
+        s = api.DeSerializeFMUstate(component, bytes, (size_t)size, &state);
+        *fmi_call = "fmi2DeSerializeFMUstate";
+    }
+    if (s >= 0 && s <= fmi2Warning) {
+        s = api.SetFMUstate(component, state);
+        *fmi_call = "fmi2SetFMUstate";
+    }
+    if (state) api.FreeFMUstate(component, &state);
+    free(bytes);
+    return s;
+}
+
 static char type_of(const char *name) {
     if (!strcmp(name, "real")) return 'r';
     if (!strcmp(name, "integer")) return 'i';
@@ -266,6 +326,12 @@ int main(int argc, char **argv) {
     LOAD(SetInteger, "fmi2SetInteger");
     LOAD(SetBoolean, "fmi2SetBoolean");
     LOAD(SetString, "fmi2SetString");
+    LOAD(GetFMUstate, "fmi2GetFMUstate");
+    LOAD(SetFMUstate, "fmi2SetFMUstate");
+    LOAD(FreeFMUstate, "fmi2FreeFMUstate");
+    LOAD(SerializedFMUstateSize, "fmi2SerializedFMUstateSize");
+    LOAD(SerializeFMUstate, "fmi2SerializeFMUstate");
+    LOAD(DeSerializeFMUstate, "fmi2DeSerializeFMUstate");
 
     char resources[PATH_MAX + 16], uri[3 * sizeof resources + 8];
     snprintf(resources, sizeof resources, "%s/resources", fmu_dir);
@@ -323,6 +389,9 @@ int main(int argc, char **argv) {
             const char *value = getenv(arg);
             if (value) fprintf(stderr, "c_host: %s=%s\n", arg, value);
             else fprintf(stderr, "c_host: %s unset\n", arg);
+        } else if ((!strcmp(verb, "save-state") || !strcmp(verb, "load-state")) && arg) {
+            status = verb[0] == 's' ? save_state(arg, &fmi_call) : load_state(arg, &fmi_call);
+            if (status < 0) return fail("cannot read or write the state file", arg);
         } else if (!strcmp(verb, "row")) {
             fmi_call = "an fmi2Get call";
             status = print_row();
