@@ -9,13 +9,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from fractions import Fraction
 
+from fmpy.fmi1 import FMICallException
+
+from .errors import UserError
 from .fmu_instance import FmuInstance
 from .fmu_log import FmuLog
+from .master import FMI2_FATAL, SimulationError
 from .resolve import ResolvedSystem
 
 AFTER_LIFT = Fraction("2.5")        # s recorded after the leg lift (thesis 6: 2.5 s on the robot)
 DONE_PHASE = 5
 MAX_STEPS = 100_000
+WHY = "the default stop time (when the kick ends, its kick generator stepped alone)"
 
 
 @dataclass(frozen=True)
@@ -51,27 +56,44 @@ def kick_component(resolved: ResolvedSystem) -> str | None:
 
 
 def span_of_system(resolved: ResolvedSystem) -> KickSpan | None:
-    """The kick of this system with its bound parameter set: its kick generator FMU stepped alone."""
+    """The kick of this system with its bound parameter set: its kick generator FMU stepped alone.
+    An FMU that refuses a call here is a UserError naming the SSD, the call and the FMU's message."""
     name = kick_component(resolved)
     if name is None:
         return None
     model = resolved.models[name]
-    instance = FmuInstance(name, model, FmuLog(show=None))
+    step = float(resolved.system.step_size)
+    log = FmuLog(show=None)
+    doing, time, since = "fmi2Instantiate", 0.0, 0
+    instance = None
     try:
-        slave, step = instance.slave, float(resolved.system.step_size)
+        instance = FmuInstance(name, model, log)
+        slave = instance.slave
         t_lift_vr, phase_vr = [model.variables["t_lift"].vr], [model.variables["phase"].vr]
+        doing = "fmi2SetupExperiment"
         slave.setupExperiment(startTime=0.0)
         for binding in resolved.bindings[name]:
+            doing, since = f"setting {binding.variable.name} ({binding.where})", len(log.messages)
             instance.apply(binding)
+        doing, since = "fmi2EnterInitializationMode", len(log.messages)
         slave.enterInitializationMode()
+        doing, since = "fmi2ExitInitializationMode", len(log.messages)
         slave.exitInitializationMode()
         t_lift = None
         for k in range(MAX_STEPS):
+            doing, time, since = "reading t_lift and phase", k * step, len(log.messages)
             if t_lift is None and slave.getReal(t_lift_vr)[0] >= 0:
                 t_lift = slave.getReal(t_lift_vr)[0]
             if slave.getInteger(phase_vr)[0] == DONE_PHASE and t_lift is not None:
                 return KickSpan(t_lift, k * step)
+            doing = "fmi2DoStep"
             slave.doStep(k * step, step)
-        raise RuntimeError(f"{name} did not finish the kick within {MAX_STEPS} steps")
+    except Exception as error:  # noqa: BLE001 - FMPy raises FMICallException, or plain Exceptions when loading
+        said = log.problem_of(name, since) if isinstance(error, FMICallException) else str(error)
+        failure = SimulationError(name, doing, time, said, getattr(error, "status", FMI2_FATAL))
+        raise UserError(f"{resolved.system.ssd_path}: {WHY}: {failure}") from None
     finally:
-        instance.free()
+        if instance is not None:
+            instance.free()
+    raise UserError(f"{resolved.system.ssd_path}: {WHY}: {name} did not reach phase {DONE_PHASE} (done) within "
+                    f"{MAX_STEPS} steps ({MAX_STEPS * step:g} s); give a stop time")

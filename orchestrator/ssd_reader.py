@@ -25,7 +25,7 @@ from .system import TYPES, Component, Connection, Connector, Origin, ParameterVa
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 KEY_ATTRIBUTES = ("name", "source", "kind", "startElement", "startConnector", "endElement", "endConnector",
-                  "type", "baseStepSize", "stepSize", "value")
+                  "type", "baseStepSize", "stepSize", "value", "startTime", "stopTime")
 
 
 def describe(element: etree._Element) -> str:
@@ -245,5 +245,7 @@ def read_ssd(path: Path) -> System:
     start = _number(path, experiment, "startTime", "0") if experiment is not None else Fraction(0)
     stop = (_number(path, experiment, "stopTime")
             if experiment is not None and experiment.get("stopTime") is not None else None)
+    if stop is not None and stop < start:
+        raise fail(path, experiment, f"stopTime {float(stop)} s is before startTime {float(start)} s")
     return System(system.get("name"), path, components, connections, _step_size(path, root), start, stop,
                   tuple(set_names))

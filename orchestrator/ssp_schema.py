@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import re
 from functools import lru_cache
 from pathlib import Path
 
@@ -33,14 +35,39 @@ def _schema(name: str) -> etree.XMLSchema:
 
 
 def parse_xml(path: Path) -> etree._ElementTree:
-    """The parsed file; a file that is missing or not well-formed XML is a UserError."""
+    """The parsed file; a file that is missing, unreadable or not well-formed XML is a UserError."""
     if not path.is_file():
         raise UserError(f"{path}: file not found")
     try:
-        return etree.parse(str(path))
+        data = path.read_bytes()
+    except OSError as error:
+        raise UserError(f"{path}: cannot read it: {error.strerror}") from None
+    try:
+        # parsed from memory, not from the path: libxml2 then reports a bad byte as a syntax error
+        # with its line, where etree.parse(path) raises a bare OSError
+        return etree.parse(io.BytesIO(data), base_url=str(path))
     except etree.XMLSyntaxError as error:
-        line = error.lineno or 0
-        raise UserError(f"{path}:{line}: not well-formed XML: {error.msg}") from None
+        line, message = error.lineno or 0, error.msg
+        if "encoding" in message.lower():
+            line, message = _bad_byte(data) or (line, message)
+        raise UserError(f"{path}:{line}: not well-formed XML: {message}") from None
+
+
+def _bad_byte(data: bytes) -> tuple[int, str] | None:
+    """(line, 'byte 0xff at column 34 is not UTF-8 ...') for the first byte that is not in the
+    file's encoding (its declared one, else UTF-8)."""
+    declared = re.match(rb"\s*<\?xml[^>]*encoding=[\"']([A-Za-z0-9._-]+)[\"']", data)
+    encoding = declared.group(1).decode() if declared else "UTF-8"
+    try:
+        data.decode(encoding)
+        return None
+    except LookupError:
+        return 1, f"unknown encoding {encoding!r} in the XML declaration"
+    except UnicodeDecodeError as error:
+        line = data.count(b"\n", 0, error.start) + 1
+        column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
+        said = "the encoding it declares" if declared else "XML's default without an encoding declaration"
+        return line, f"byte 0x{data[error.start]:02x} at column {column} is not {encoding} ({said})"
 
 
 def schema_problems(tree: etree._ElementTree, schema: str) -> list[tuple[int, str]]:

@@ -17,9 +17,9 @@ def exact(value: float | str | Fraction) -> Fraction:
     if isinstance(value, Fraction):
         return value
     try:
-        return Fraction(str(value))
+        return Fraction(str(value).strip())
     except (ValueError, ZeroDivisionError):
-        raise UserError(f"{value!r} is not a time in seconds") from None
+        raise UserError(f"{value!r} is not a time in seconds (a finite decimal number)") from None
 
 
 @dataclass(frozen=True)
@@ -30,8 +30,12 @@ class Timeline:
 
     @classmethod
     def between(cls, start: Fraction, stop: Fraction, step: Fraction) -> "Timeline":
-        if stop < start:
-            raise UserError(f"stop time {float(stop)} s is before the start time {float(start)} s")
+        """The steps from `start` to `stop`: at least one, a whole number of them."""
+        if not step > 0:
+            raise UserError(f"step size {float(step)} s: it must be positive")
+        if stop <= start:
+            raise UserError(f"stop time {float(stop)} s is {'before' if stop < start else 'at'} the start time "
+                            f"{float(start)} s: nothing to run")
         ticks = (stop - start) / step
         if ticks.denominator != 1:
             below = start + (ticks.numerator // ticks.denominator) * step
