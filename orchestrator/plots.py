@@ -24,6 +24,8 @@ from fmus.nao_description.aldebaran import G, TOTAL_MASS_THESIS  # noqa: E402
 
 from .results import Results  # noqa: E402
 
+PLOTS_DIR = "plots"                  # beside results.csv
+RUN_PLOT_NAMES = ("zmp_estimates.png", "zmp_and_arm.png", "ankle_moment.png", "moment_components.png")
 ESTIMATE_STYLES = {"zmp.model": ("tab:blue", "-", "model (5.1)"),
                    "zmp.cart_table": ("tab:green", "-", "cart-table (3.1)"),
                    "zmp.fsr": ("tab:red", "-", "FSR reference (6.2)"),
@@ -52,8 +54,12 @@ def _finish(fig, ax_list, path: Path, title: str) -> Path:
     ax_list[-1].set_xlabel("time since the leg lift (s)")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    partial = path.with_name(path.name + ".partial")      # no half-written PNG after a kill
+    try:
+        fig.savefig(partial, dpi=110, format="png")
+        partial.replace(path)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -163,9 +169,10 @@ def with_without_control(controlled: Results, uncontrolled: Results, path: Path,
 def run_plots(results: Results, folder: Path, label: str, dead_zone: tuple[float, float] | None = None) -> list[Path]:
     """Every single-run figure that the recorded columns allow, into `folder`."""
     folder.mkdir(parents=True, exist_ok=True)
-    made = [zmp_estimates(results, folder / "zmp_estimates.png", label),
-            zmp_and_arm(results, folder / "zmp_and_arm.png", label, dead_zone),
-            ankle_moment(results, folder / "ankle_moment.png", label),
-            moment_components(results, folder / "moment_components.png", label)]
+    estimates, arm, ankle, components = (folder / name for name in RUN_PLOT_NAMES)
+    made = [zmp_estimates(results, estimates, label),
+            zmp_and_arm(results, arm, label, dead_zone),
+            ankle_moment(results, ankle, label),
+            moment_components(results, components, label)]
     return [p for p in made if p is not None]
 

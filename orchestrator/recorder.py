@@ -41,12 +41,15 @@ class Recorder:
         self._chosen = select(variables, patterns)
         self._every = {kind: len(idx) == len(variables[kind]) for kind, idx in self._chosen.items()}
         self.columns = [variables[kind][i] for kind in variables for i in self._chosen[kind]]
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         units = {"time": "s", **{v.column: v.unit for v in self.columns}}
-        units_path(self.path).write_text(json.dumps(units, indent=1) + "\n")
-        self._file = self.path.open("w", newline="")
-        self._file.write(",".join(["time", *(v.column for v in self.columns)]) + "\n")
-        self._file.flush()
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            units_path(self.path).write_text(json.dumps(units, indent=1) + "\n")
+            self._file = self.path.open("w", newline="")
+            self._file.write(",".join(["time", *(v.column for v in self.columns)]) + "\n")
+            self._file.flush()
+        except OSError as error:
+            raise UserError(f"{error.filename or self.path}: cannot write the results: {error.strerror}") from None
         self.rows = 0
 
     def _values(self, kind: str, array: np.ndarray) -> list:

@@ -44,16 +44,57 @@ class Results:
 
 
 def read_results(csv: Path) -> Results:
+    """The CSV of a run, every value a float; a UserError names the file, line and column of
+    anything that is not (a row cut short, a word, bytes that are not text)."""
     csv = Path(csv)
     if not csv.is_file():
         raise UserError(f"{csv}: no such results file")
-    with csv.open() as f:
-        header = f.readline().strip().split(",")
-    if not header or header[0] != "time":
-        raise UserError(f"{csv}: not a results CSV (the first column must be 'time')")
-    data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
-    if data.shape[1] != len(header):
-        raise UserError(f"{csv}: {data.shape[1]} values per row for {len(header)} columns")
+    try:
+        with csv.open(encoding="utf-8", newline="") as f:
+            header = f.readline().rstrip("\r\n").split(",")
+            if header[0] != "time":
+                raise UserError(f"{csv}: not a results CSV (the first column must be 'time')")
+            rows = [_row(csv, number, line, header) for number, line in enumerate(f, start=2)]
+    except UnicodeDecodeError as error:
+        raise UserError(f"{csv}: not a text file (byte 0x{error.object[error.start]:02x} is not UTF-8)") from None
+    if not rows:
+        raise UserError(f"{csv}: no rows under the header")
+    data = np.array(rows, dtype=float)
     units_file = units_path(csv)
-    units = json.loads(units_file.read_text()) if units_file.is_file() else {}
+    units = {}
+    if units_file.is_file():
+        try:
+            units = json.loads(units_file.read_text(encoding="utf-8"))
+        except ValueError as error:
+            raise UserError(f"{units_file}: not the JSON of a units file: {error}") from None
+        if not isinstance(units, dict):
+            raise UserError(f"{units_file}: not the JSON of a units file: {type(units).__name__}, not an object")
     return Results(csv, {name: data[:, i] for i, name in enumerate(header)}, units)
+
+
+def _row(csv: Path, number: int, line: str, header: list[str]) -> list[float]:
+    cells = line.rstrip("\r\n").split(",")
+    if len(cells) != len(header):
+        cut = " (the last line, cut short)" if not line.endswith("\n") else ""
+        raise UserError(f"{csv}:{number}: {len(cells)} values for {len(header)} columns{cut}")
+    try:
+        return [float(cell) for cell in cells]
+    except ValueError:
+        column = next(i for i, cell in enumerate(cells) if not _is_number(cell))
+        raise UserError(f"{csv}:{number}: column {header[column]!r}: {cells[column]!r} is not a number") from None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def write_text_atomically(path: Path, text: str) -> Path:
+    """`path` with `text`, or unchanged: written beside it first, then renamed over it."""
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(text)
+    partial.replace(path)
+    return path

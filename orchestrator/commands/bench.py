@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import statistics
 import subprocess
 import sys
@@ -22,9 +23,13 @@ from pathlib import Path
 
 from .. import paths
 from ..errors import UserError
+from ..results import write_text_atomically
+from ..simulation import loaded, timeline_of
+from ..timeline import exact
 
 WORKER = paths.PROJECT_ROOT / "benchmarks" / "kick_runs.py"
 MARKER = "BENCH_RESULT "
+PARAMETER_SET = "reality"          # the set benchmarks/kick_runs.py runs
 TOLERANCE = 1e-9          # |final output - reference|; the rows agree exactly on this machine
 
 
@@ -83,12 +88,18 @@ def worker(args: list[str], timeout: float = 600.0) -> dict:
     """Run benchmarks/kick_runs.py once in a fresh process; its result line as a dict."""
     if not WORKER.exists():
         raise UserError(f"{WORKER} is missing: naokick bench runs from a clone of the project")
-    done = subprocess.run([sys.executable, str(WORKER), *args], capture_output=True, text=True, timeout=timeout,
-                          env={**os.environ, "PYTHONHASHSEED": "0"})
+    command = [sys.executable, str(WORKER), *args]
+    shown = " ".join(shlex.quote(part) for part in command)
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout,
+                              env={**os.environ, "PYTHONHASHSEED": "0"})
+    except subprocess.TimeoutExpired:
+        raise UserError(f"benchmark run {args[0]} took more than {timeout:g} s (run it alone: {shown})") from None
     lines = [line for line in done.stdout.splitlines() if line.startswith(MARKER)]
     if done.returncode != 0 or not lines:
-        tail = "\n".join((done.stderr or done.stdout).strip().splitlines()[-15:])
-        raise UserError(f"benchmark run {' '.join(args[:1])} failed (exit {done.returncode}):\n{tail}")
+        said = ((done.stderr or done.stdout).strip().splitlines() or ["no output"])[-1]
+        raise UserError(f"benchmark run {args[0]} failed (exit {done.returncode}): {said} (run it alone to see "
+                        f"everything: {shown})")
     return json.loads(lines[-1][len(MARKER):])
 
 
@@ -286,6 +297,7 @@ def run(args: argparse.Namespace) -> int:
 
         args.ssp = build_everything(echo=lambda line: print(line, file=sys.stderr))
     ssp = Path(args.ssp).resolve()
+    _check_before_running(ssp, args)
     common = ["--ssp", str(ssp), *(["--stop-time", str(args.stop_time)] if args.stop_time else [])]
     chosen = [ROWS[name] for name in (args.rows or ROWS)]
     allowed = sorted(os.sched_getaffinity(0))
@@ -337,10 +349,31 @@ def run(args: argparse.Namespace) -> int:
         settings = {"ssp": str(ssp), "runs": args.runs, "parameter_set": "reality", "steps":
                     references["jacobi"]["steps"], "simulated_s": simulated, "pinned_cpu": cpu,
                     "cpus": len(allowed), "python": sys.version.split()[0]}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(as_json(figures, simulated, profile, settings), indent=1) + "\n")
+        write_text_atomically(args.json, json.dumps(as_json(figures, simulated, profile, settings), indent=1) + "\n")
         print(f"\n{args.json}")
     return 0
+
+
+def _check_before_running(ssp: Path, args: argparse.Namespace) -> None:
+    """What would otherwise fail in the first worker, or after minutes when the JSON is written:
+    the SSP with the set reality, the stop time, the --json file's folder."""
+    stop = None
+    if args.stop_time is not None:
+        try:
+            stop = exact(args.stop_time)
+        except UserError as error:
+            raise UserError(f"--stop-time: {error}") from None
+    with loaded(ssp, parameter_set=PARAMETER_SET) as resolved:
+        timeline_of(resolved.system, stop)
+    if args.json is not None:
+        if args.json.is_dir():
+            raise UserError(f"--json {args.json}: a folder, not a file")
+        try:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise UserError(f"--json {args.json}: cannot create its folder: {error.strerror}") from None
+        if not os.access(args.json.parent, os.W_OK):
+            raise UserError(f"--json {args.json}: its folder is not writable")
 
 
 def _final_row(csv_path: Path) -> dict[str, float]:

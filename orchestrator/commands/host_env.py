@@ -31,6 +31,7 @@ import shlex
 import subprocess
 import sys
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -60,7 +61,15 @@ def host_environment(python: str | os.PathLike = sys.executable) -> HostEnvironm
     try:
         return python_runtime.host_environment(python)
     except PythonRuntimeError as error:
-        raise UserError(str(error)) from None
+        # one line: "<python>: not a working Python interpreter:" and its stderr become the
+        # first line with the last line of that stderr
+        head, *said = str(error).strip().splitlines()
+        if head.endswith(":"):
+            head = f"{head[:-1]} ({said[-1].strip() if said else 'nothing on stderr'})"
+        raise UserError(head) from None
+    except subprocess.TimeoutExpired as error:
+        raise UserError(f"{python}: not a working Python interpreter (no answer within {error.timeout:g} s)") \
+            from None
 
 
 def shell_exports(env: HostEnvironment) -> str:
@@ -107,7 +116,7 @@ def check_requirements(fmu: Path) -> RequirementCheck:
     except KeyError:
         check.problems.append(f"no {REQUIREMENTS}: `pythonfmu deploy` cannot install what it needs")
         return check
-    except (OSError, zipfile.BadZipFile) as error:
+    except (OSError, zipfile.BadZipFile, zlib.error, UnicodeDecodeError) as error:
         check.problems.append(f"cannot read the FMU: {error}")
         return check
     for number, raw in enumerate(text.splitlines(), 1):

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..plots import run_plots, with_without_control
+from ..errors import UserError
+from ..plots import PLOTS_DIR, run_plots, with_without_control
 from ..results import read_results
 
 
@@ -24,12 +25,14 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     results = read_results(args.csv)
-    out = args.out or args.csv.parent / "plots"
+    against = read_results(args.against) if args.against is not None else None     # both read before drawing
+    out = args.out or args.csv.parent / PLOTS_DIR
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: not a folder (the output folder, --out)")
     label = args.label or args.csv.resolve().parent.name
     made = run_plots(results, out, label)
-    if args.against is not None:
-        figure = with_without_control(results, read_results(args.against), out / "zmp_with_without_control.png",
-                                      label)
+    if against is not None:
+        figure = with_without_control(results, against, out / "zmp_with_without_control.png", label)
         made += [figure] if figure else []
     for path in made:
         print(path)

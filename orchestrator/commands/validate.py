@@ -10,7 +10,10 @@ listed; the exit status is 1 if any.
 from __future__ import annotations
 
 import argparse
+import zipfile
 from pathlib import Path
+
+import fmpy
 
 from ..errors import UserError
 from ..resolve import resolve
@@ -32,8 +35,6 @@ def register(subparsers) -> None:
 
 def checks(ssp: Path) -> list[tuple[str, list[str]]]:
     """(what was checked, the problems found there), for every SSD and every FMU they use."""
-    from fmpy.validation import validate_fmu
-
     found: list[tuple[str, list[str]]] = []
     with open_ssp(ssp) as default_ssd:
         ssds = [default_ssd] if Path(ssp).suffix == ".ssd" else sorted(default_ssd.parent.glob("*.ssd"))
@@ -50,10 +51,37 @@ def checks(ssp: Path) -> list[tuple[str, list[str]]]:
             except UserError as error:
                 found.append((ssd.name, [str(error).replace(str(ssd.parent) + "/", "")]))
         for path, source in sorted(fmus.items()):
-            problems = validate_fmu(str(path)) if path.is_file() else [f"{path.name} not found"]
-            found.append((f"{source}: fmpy.validation", [f"{source}: {p}" for p in problems]))
+            found.append((f"{source}: fmpy.validation, binary for {fmpy.platform}",
+                          [f"{source}: {p}" for p in fmu_problems(path)]))
         found += requirement_checks(fmus)
     return found
+
+
+def fmu_problems(path: Path) -> list[str]:
+    """fmpy.validation's problems with the FMU file, and whether it has a binary for this platform."""
+    from fmpy import read_model_description, sharedLibraryExtension
+    from fmpy.validation import validate_fmu
+
+    if not path.is_file():
+        return [f"{path.name} not found"]
+    if not zipfile.is_zipfile(path):
+        return [f"{path.name} is not an FMU (not a zip file)"]
+    try:
+        problems = validate_fmu(str(path))
+        if problems:
+            return problems
+        description = read_model_description(str(path))
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+    except Exception as error:  # noqa: BLE001 - FMPy and zipfile raise plain Exceptions for damaged files
+        return [f"{path.name} cannot be read: {error}"]
+    if description.coSimulation is None:
+        return [f"{path.name} is not a co-simulation FMU"]
+    binary = f"binaries/{fmpy.platform}/{description.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+    if binary not in names:
+        has = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+        return [f"{path.name} has no {binary}: it cannot run on this platform (binaries for: {has or 'none'})"]
+    return []
 
 
 def run(args: argparse.Namespace) -> int:
