@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
+import signal
 import sys
+import threading
 
 # sub-command modules in orchestrator/commands/, in the order `--help` lists them
 COMMANDS = ("run", "build", "validate", "plot", "host_env", "bench")
@@ -22,19 +26,60 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Exit status: 0 done, 1 `validate` found problems, 2 an error (one line
+    naming the thing and the value), 128 + N stopped by signal N (130 Ctrl-C, 143 SIGTERM)."""
     from fmus.fmu_build.builder import BuildError
 
     from .errors import UserError
+    from .interrupts import Interrupted, raise_on_sigterm
 
     args = make_parser().parse_args(argv)
+    command = f"naokick {args.command}"
+    with _handling_sigterm(raise_on_sigterm):
+        try:
+            status = int(args.handler(args) or 0)
+            sys.stdout.flush()                     # here, where a closed pipe is still ours to report
+            return status
+        except (UserError, BuildError) as error:
+            return _fail(command, f"error: {error}", 2)
+        except Interrupted as interrupted:
+            return _fail(command, str(interrupted), interrupted.exit_status)
+        except KeyboardInterrupt:
+            return _fail(command, "interrupted by SIGINT", 128 + signal.SIGINT)
+        except BrokenPipeError:
+            # `naokick ... | head`: the reader of our output went away; stop quietly, as a shell tool does
+            _discard_stdout()
+            return 128 + signal.SIGPIPE
+        except OSError as error:
+            where = f"{error.filename}: " if error.filename else ""     # the file the system refused, and why
+            return _fail(command, f"error: {where}{error.strerror or error}", 2)
+
+
+def _fail(command: str, message: str, status: int) -> int:
+    one_line = "; ".join(line.strip() for line in message.splitlines() if line.strip())
+    print(f"{command}: {one_line}", file=sys.stderr)
+    return status
+
+
+def _discard_stdout() -> None:
+    """What is left in stdout's buffer cannot be written; nor may Python's exit try again."""
+    with contextlib.suppress(OSError, ValueError):
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
+@contextlib.contextmanager
+def _handling_sigterm(handler):
+    """SIGTERM raises (interrupts.Interrupted) instead of killing the process outright, unless
+    the process ignores it; only the main thread can install a handler."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) is signal.SIG_IGN:
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, handler)
     try:
-        return int(args.handler(args) or 0)
-    except (UserError, BuildError) as error:
-        print(f"naokick {args.command}: error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

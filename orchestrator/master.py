@@ -8,7 +8,9 @@ Life cycle (FMI 2.0 co-simulation):
   recorded row per step -> fmi2Terminate -> fmi2FreeInstance.
 
 A failing FMI call stops the run with a `SimulationError` naming the component, the
-call, the time and the FMU's own message; the recorder has every completed step.
+call, the time and the FMU's own message; the recorder has every completed step. Under
+`interrupts.deferred()`, SIGINT or SIGTERM stops it after the step under way with
+`RunInterrupted` (its row written), and the FMUs are freed without fmi2Terminate.
 """
 
 from __future__ import annotations
@@ -20,10 +22,12 @@ from typing import Callable, Iterable
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from . import interrupts
 from .errors import UserError
 from .exchange import Port, make_ports
 from .fmu_instance import FmuInstance
 from .fmu_log import FmuLog
+from .interrupts import RunInterrupted
 from .recorder import Recorder
 from .resolve import ResolvedSystem
 from .schedule import Schedule, make_schedule
@@ -149,6 +153,8 @@ class Master:
         arrays = list(self.outputs.arrays.values())
         if record:
             record(times[0], *arrays)
+        if interrupts.requested():
+            raise RunInterrupted(interrupts.requested(), times[0], 0, start=times[0])
         k, since = 0, len(self.log.messages)
         try:
             for k in range(timeline.steps):
@@ -158,8 +164,14 @@ class Master:
                 if progress:
                     progress(k + 1)
                 since = len(self.log.messages)
+                if interrupts.requested():          # Ctrl-C or SIGTERM: stop after a whole, recorded step
+                    raise RunInterrupted(interrupts.requested(), times[k + 1], k + 1, start=times[0])
         except FMICallException as error:
-            raise self._failure(self._current.name, error, times[k], since) from None
+            failure = self._failure(self._current.name, error, times[k], since)
+            if interrupts.requested():              # e.g. a second Ctrl-C inside an FMU
+                raise RunInterrupted(interrupts.requested(), times[k], k, start=times[0],
+                                     during=str(failure)) from None
+            raise failure from None
         self.terminate(times[-1])
         return RunResult(self.schedule, timeline, timeline.steps, times[-1], clock.perf_counter() - started,
                          initialised - started)

@@ -10,6 +10,7 @@ from typing import Callable, Iterator, Sequence
 
 from .errors import UserError
 from .fmu_log import FmuLog
+from .interrupts import RunInterrupted
 from .master import Master, RunResult
 from .recorder import Recorder
 from .resolve import ResolvedSystem, resolve
@@ -36,10 +37,15 @@ def choose_set(system: System, parameter_set: str | None) -> str | None:
 
 
 def timeline_of(system: System, stop_time: Fraction | None) -> Timeline:
+    """The steps from the SSD's start to `stop_time` (default: the SSD's stopTime) at its step."""
     stop = stop_time if stop_time is not None else system.stop_time
     if stop is None:
         raise UserError(f"{system.ssd_path}: no stop time (give one, or a stopTime in ssd:DefaultExperiment)")
-    return Timeline.between(system.start_time, stop, system.step_size)
+    try:
+        return Timeline.between(system.start_time, stop, system.step_size)
+    except UserError as error:
+        whose = "" if stop_time is not None else " (its ssd:DefaultExperiment stopTime)"
+        raise UserError(f"{system.ssd_path}: {error}{whose}") from None
 
 
 @contextlib.contextmanager
@@ -60,6 +66,9 @@ def run(resolved: ResolvedSystem, csv: Path | None, *, stop_time: Fraction | Non
         master.observe([v.column for v in recorder.columns] if recorder is not None else [])
         try:
             result = master.run(timeline, recorder, progress)
+        except RunInterrupted as interrupted:
+            interrupted.csv = recorder.path if recorder is not None else None
+            raise
         finally:
             if recorder is not None:
                 recorder.close()

@@ -8,23 +8,27 @@ its "<set>-nocontrol" twin, the with/without-control figure (thesis 6.9).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from fractions import Fraction
 from pathlib import Path
 
-from .. import paths
+from .. import interrupts, paths
+from ..errors import UserError
 from ..fmu_log import FMI2_WARNING, FmuLog
 from ..kick_timing import span_of_system
 from ..metrics import RunFigures, figures, table
-from ..plots import run_plots, with_without_control
+from ..plots import PLOTS_DIR, RUN_PLOT_NAMES, run_plots, with_without_control
 from ..resolve import ResolvedSystem, with_overrides
-from ..results import read_results
+from ..recorder import units_path
+from ..results import read_results, write_text_atomically
 from ..schedule import ORDERS
 from ..simulation import loaded, run as run_resolved, timeline_of
 from ..timeline import exact
 
 CSV_NAME = "results.csv"
+SUMMARY_NAME = "summary.json"
 VIDEO_NAME = "kick.gif"
 VIDEO_PARAMETER = "video.path"
 NO_CONTROL = "-nocontrol"
@@ -89,20 +93,60 @@ def _dead_zone(resolved: ResolvedSystem) -> tuple[float, float] | None:
 
 def _stop_time(args: argparse.Namespace, resolved: ResolvedSystem) -> Fraction | None:
     if args.stop_time is not None:
-        return exact(args.stop_time)
+        return _stop_time_asked(args)
     span = span_of_system(resolved)
     return span.stop_time(resolved.system.step_size) if span else None
+
+
+def _stop_time_asked(args: argparse.Namespace) -> Fraction | None:
+    if args.stop_time is None:
+        return None
+    try:
+        return exact(args.stop_time)
+    except UserError as error:
+        raise UserError(f"--stop-time: {error}") from None
+
+
+def output_folder(folder: Path) -> Path:
+    """`folder`, created if need be; a UserError if it cannot be."""
+    if folder.exists() and not folder.is_dir():
+        raise UserError(f"{folder}: not a folder (the output folder, --out)")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"{folder}: cannot create the output folder: {error.strerror}") from None
+    return folder
+
+
+def _clear_previous(paths: list[Path]) -> None:
+    """What an earlier run wrote goes before this run starts: after a failure or an interrupt the
+    folder holds what this run wrote (its results.csv up to the last good step) and nothing that
+    describes another run."""
+    for path in paths:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
+def _outputs_of_one(folder: Path, videos: dict[str, str]) -> list[Path]:
+    csv = folder / CSV_NAME
+    return [csv, units_path(csv), folder / SUMMARY_NAME, *(Path(v) for v in videos.values()),
+            *(folder / PLOTS_DIR / name for name in RUN_PLOT_NAMES)]
 
 
 def run_one(args: argparse.Namespace, set_name: str | None, folder: Path, echo) -> tuple[str, RunFigures]:
     """One run into `folder`: CSV, summary.json, plots, video; (its label, its figures)."""
     from tqdm import tqdm
 
-    folder.mkdir(parents=True, exist_ok=True)
-    with loaded(args.ssp, args.variant, set_name) as plain:
-        overrides = {} if args.no_video else _video_overrides(plain, folder)
+    output_folder(folder)
+    # Ctrl-C and SIGTERM stop the run after a whole step while the FMUs are loaded (interrupts.py)
+    with interrupts.deferred(), loaded(args.ssp, args.variant, set_name) as plain:
+        videos = _video_overrides(plain, folder)
+        _clear_previous(_outputs_of_one(folder, videos))
+        overrides = {} if args.no_video else videos
         resolved = with_overrides(plain, overrides)
         stop = _stop_time(args, resolved)
+        if interrupts.requested():
+            raise interrupts.Interrupted(interrupts.requested(), "before the first step")
         label = resolved.parameter_set or resolved.system.name
         # disable=None: no bar when stderr is not a terminal (a log file would collect every redraw)
         steps = timeline_of(resolved.system, stop).steps
@@ -122,8 +166,8 @@ def run_one(args: argparse.Namespace, set_name: str | None, folder: Path, echo) 
                "lagged_connections": [c.start + " -> " + c.end for c in outcome.result.schedule.lagged]
                if args.order == "gauss-seidel" else "all (Jacobi)",
                "figures": run_figures.as_dict()}
-    (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    made = [] if args.no_plots else run_plots(results, folder / "plots", label, dead_zone)
+    write_text_atomically(folder / SUMMARY_NAME, json.dumps(summary, indent=1) + "\n")
+    made = [] if args.no_plots else run_plots(results, folder / PLOTS_DIR, label, dead_zone)
     echo(f"{label}: {outcome.result.steps_done} steps to t = {outcome.result.end_time} s in "
          f"{outcome.result.wall_time:.1f} s -> {outcome.csv} ({outcome.columns} columns)")
     for path in made + [Path(p) for p in overrides.values() if Path(p).exists()]:
@@ -133,12 +177,16 @@ def run_one(args: argparse.Namespace, set_name: str | None, folder: Path, echo) 
 
 def run(args: argparse.Namespace) -> int:
     echo = print
+    _stop_time_asked(args)                       # a malformed --stop-time before anything is built
+    output_folder(args.out)
     if args.ssp is None:
         from .build import build_everything
 
         args.ssp = build_everything(echo=echo)
     names = _set_names(args)
     several = len(names) > 1
+    if several:
+        _clear_previous([args.out / "summary.md", *(args.out / f"zmp_with_without_control_{n}.png" for n in names)])
     rows: dict[str, RunFigures] = {}
     for name in names:
         folder = args.out / name if several and name else args.out
@@ -154,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
                                             args.out / f"zmp_with_without_control_{name}.png", name)
                 if path:
                     echo(f"  {path}")
-        (args.out / "summary.md").write_text(text + "\n")
+        write_text_atomically(args.out / "summary.md", text + "\n")
     echo(text)
     return 0
 

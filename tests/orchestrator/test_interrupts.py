@@ -1,0 +1,121 @@
+"""Ctrl-C and SIGTERM: the run stops after a whole step, says where, and results.csv holds exactly
+the steps it names, byte for byte those of a run that was asked to stop there."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+from pathlib import Path
+
+import pytest
+
+from orchestrator import interrupts
+from orchestrator.cli import main
+
+from .conftest import affine, write_ssp
+from .processes import data_rows, naokick, signal_group, the_error_line, wait_for
+from .test_master import COUNTER
+
+INTERRUPTED = re.compile(r"naokick run: interrupted by (SIG\w+) at t = (\S+) s: (.+) holds (\d+) complete steps, "
+                         r"t = 0\.0 to (\S+) s")
+
+
+@pytest.fixture
+def long_run(tmp_path, affine_fmu) -> Path:
+    """A counter that would run for 10^6 steps."""
+    return write_ssp(tmp_path / "ssp", affine_fmu, [affine("A", ["A.ssv"])], [],
+                     {"A.ssv": ("counting", COUNTER)}, stop="10000")
+
+
+def interrupt(ssp: Path, out: Path, send) -> tuple[int, str]:
+    """Start `naokick run`, wait until it has recorded a few steps, `send(process)`; (status, stderr)."""
+    process = naokick("run", "--ssp", str(ssp), "--out", str(out), "--quiet", "--no-plots")
+    try:
+        wait_for(lambda: data_rows(out / "results.csv") > 5 or process.poll() is not None, 120,
+                 "the run records its first steps")
+        assert process.poll() is None, process.communicate()
+        send(process)
+        _, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return process.returncode, err
+
+
+def check_the_csv_holds_what_the_message_says(err: str, ssp: Path, tmp_path: Path, signal_name: str) -> None:
+    found = INTERRUPTED.fullmatch(the_error_line(err))
+    assert found, err
+    name, time, csv, steps, last = found[1], found[2], Path(found[3]), int(found[4]), found[5]
+    assert name == signal_name and time == last and float(time) == steps / 100
+    lines = csv.read_bytes().split(b"\n")
+    assert lines[-1] == b"" and len(lines) == steps + 3                       # header, t0, N steps, newline
+    assert lines[-2].split(b",")[0] == time.encode()
+    # byte for byte the run that was asked to stop at that time
+    reference = tmp_path / "reference"
+    assert main(["run", "--ssp", str(ssp), "--out", str(reference), "--quiet", "--no-plots",
+                 "--stop-time", time]) == 0
+    assert csv.read_bytes() == (reference / "results.csv").read_bytes()
+    assert not (csv.parent / "summary.json").exists()
+
+
+def test_ctrl_c_stops_after_a_whole_step_says_where_and_exits_130(long_run, tmp_path):
+    status, err = interrupt(long_run, tmp_path / "out", lambda p: signal_group(p, signal.SIGINT))
+    assert status == 130, err
+    assert "KeyboardInterrupt" not in err and "failed in" not in err
+    check_the_csv_holds_what_the_message_says(err, long_run, tmp_path, "SIGINT")
+
+
+def test_sigterm_stops_the_run_like_ctrl_c_and_exits_143(long_run, tmp_path):
+    status, err = interrupt(long_run, tmp_path / "out", lambda p: p.send_signal(signal.SIGTERM))
+    assert status == 143, err
+    check_the_csv_holds_what_the_message_says(err, long_run, tmp_path, "SIGTERM")
+
+
+# --- interrupts.deferred, in this process ----------------------------------------------------------------
+
+def test_while_deferred_a_signal_is_noted_and_raised_on_leaving():
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(interrupts.Interrupted) as raised:
+        with interrupts.deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):                      # Python runs handlers between bytecodes
+                pass
+            assert interrupts.requested() == signal.SIGINT
+    assert (raised.value.exit_status, str(raised.value)) == (130, "interrupted by SIGINT")
+    assert signal.getsignal(signal.SIGINT) is before and interrupts.requested() is None
+
+
+def test_a_second_signal_while_deferred_interrupts_at_once():
+    with pytest.raises(interrupts.Interrupted) as raised:
+        with interrupts.deferred():
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):
+                pass
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(10**6):
+                pass
+            pytest.fail("the second SIGTERM did not interrupt")
+    assert raised.value.exit_status == 143 and "a second time" in str(raised.value)
+
+
+def test_an_error_caused_under_a_pending_signal_is_reported_as_the_interrupt():
+    with pytest.raises(interrupts.Interrupted) as raised:
+        with interrupts.deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass
+            raise RuntimeError("nao_plant: the video renderer has stopped")
+    assert str(raised.value) == "interrupted by SIGINT (then: nao_plant: the video renderer has stopped)"
+    assert isinstance(raised.value.__cause__, RuntimeError)
+
+
+def test_a_signal_the_process_ignores_stays_ignored():
+    previous = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        with interrupts.deferred():
+            assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+            assert signal.getsignal(signal.SIGINT) == interrupts._DEFERRAL.note
+    finally:
+        signal.signal(signal.SIGTERM, previous)
