@@ -4,12 +4,21 @@
     recorder.capture_due(plant.time, plant.data)    # after every step: the frames that are due
     recorder.write()                                # at the end
 
-The frames are rendered in a child process (`render_worker`), never in the simulating
-one: pythonfmu's export library corrupts the heap when its process exits (its static
-`pyState` is released twice), and after Mesa has rendered in that process the exit
-aborts ("corrupted double-linked list", measured in 3-7 of 10 runs). Any process that
-has loaded a pythonfmu FMU must therefore not render itself. The child also renders on
-the other core while the simulation goes on; the parent sends it only qpos per frame.
+The frames are rendered in a child process (`render_worker`): it renders on the other core
+while the simulation goes on (the parent sends it only qpos per frame), and the OpenGL
+context and Mesa's threads stay out of the host, which may be any FMI importer. (It was
+also a necessity: pythonfmu 0.7's export library wrote into freed memory at exit, and
+after Mesa had rendered in the process the exit aborted, "corrupted double-linked list".
+The status shim now shuts pythonfmu down before that, see fmus/fmu_build/status_shim.c: a
+process that loads two of these FMUs and renders in itself exited cleanly 60 times of 60,
+and aborted 4 times of 20 with FMUs built before that fix.)
+
+The worker ends with its parent, however the parent ends (SIGKILL too), at once: it
+watches a pipe only the parent holds open (the lifeline) and exits when that closes. The
+end of stdin would come too late: the frames still queued in the pipe are rendered first,
+seconds of them. It runs in a session of its own, so a terminal's Ctrl-C reaches only the
+host, which then ends it. (Not PR_SET_PDEATHSIG: that fires when the *thread* that started
+the worker exits, and libcosim and ecos call FMUs from pool threads.)
 
 `FrameRenderer` makes its EGL context itself rather than through `mujoco.Renderer`, which
 picks its GL backend from MUJOCO_GL when mujoco is first imported. MUJOCO_GL=osmesa
@@ -43,9 +52,8 @@ def _gl_context(width: int, height: int):
 
 
 class FrameRenderer:
-    """RGB frames (height x width x 3, uint8) of a model's data from one camera.
-
-    In-process: use it only where no pythonfmu FMU is loaded (the render worker)."""
+    """RGB frames (height x width x 3, uint8) of a model's data from one camera, in this process
+    (VideoRecorder uses it in the render worker)."""
 
     def __init__(self, model: mujoco.MjModel, width: int = 320, height: int = 240,
                  camera: str = DEFAULT_CAMERA) -> None:
@@ -150,9 +158,19 @@ class VideoRecorder:
         package_root, package = scene.parent.parent.parent, scene.parent.parent.name
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(package_root), *(p for p in sys.path if p)]))
         self._stderr = tempfile.TemporaryFile()
-        self._worker = subprocess.Popen(
-            [_python_executable(), "-m", f"{package}.nao_plant.render_worker"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr, env=env, cwd=str(self.path.parent))
+        # the lifeline: the worker reads its end until ours closes (never written; not inherited)
+        lifeline, self._lifeline = os.pipe()
+        try:
+            self._worker = subprocess.Popen(
+                [_python_executable(), "-m", f"{package}.nao_plant.render_worker", "--lifeline", str(lifeline)],
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr, env=env,
+                cwd=str(self.path.parent), pass_fds=(lifeline,), start_new_session=True)
+        except BaseException:
+            os.close(self._lifeline)
+            self._lifeline = None
+            raise
+        finally:
+            os.close(lifeline)
         header = {"scene": str(scene), "width": width, "height": height, "camera": camera, "fps": fps,
                   "path": str(self.path)}
         self._send(json.dumps(header).encode() + b"\n")
@@ -183,6 +201,9 @@ class VideoRecorder:
         if worker is not None and worker.poll() is None:
             worker.kill()
             worker.wait()
+        lifeline, self._lifeline = getattr(self, "_lifeline", None), None
+        if lifeline is not None:
+            os.close(lifeline)
 
     def __del__(self) -> None:
         self.close()
