@@ -69,13 +69,14 @@ def arm_inertias(side: str, r: Mapping[str, float], gamma: float, delta: float) 
         "alpha.Forearm": steiner(rotated_yy(forearm[0], forearm[1], gamma), forearm[2],
                                  r["Shoulder-Forearm"]),                                          # 4.16
         "alpha.Hand": steiner(rotated_yy(hand[0], hand[1], gamma + delta), hand[2], r["Shoulder-Hand"]),  # 4.17
-        "beta.Forearm": forearm[1],                                                               # 4.18
+        "beta.Forearm": forearm[1],                 # 4.18 as printed: I_zz, no Steiner term (README)
         "beta.Hand": steiner(rotated_yy(hand[0], hand[1], delta), hand[2], r["Elbow-Hand"]),      # 4.19
     }
 
 
 def arm_moment(inertias: Mapping[str, float], alpha_dd: float, beta_dd: float, phi: float, beta: float) -> float:
-    """M_y,Arm (eq. 4.20): alpha = ShoulderPitch, beta = ElbowRoll, phi = ShoulderRoll."""
+    """M_y,Arm (eq. 4.20): alpha = ShoulderPitch, beta = ElbowRoll, phi = ShoulderRoll; sin(beta) as printed
+    (the ElbowRoll axis' y component is -cos(phi) sin(ElbowYaw): README, "Noticed in the equations")."""
     i_alpha = sum(inertias[f"alpha.{p}"] for p in ARM_PARTS)
     i_beta = inertias["beta.Forearm"] + inertias["beta.Hand"]
     return i_alpha * -alpha_dd + i_beta * -beta_dd * math.cos(phi) * math.sin(beta)
@@ -110,7 +111,8 @@ def leg_moment(inertias: Mapping[str, float], theta_dd: float, phi_dd: float, ps
 
 # --- body, static, total, ZMP ----------------------------------------------------------------
 def body_moment(mass: float, x_dd: float, z_dd: float, x_com: float, z_com: float) -> float:
-    """M_y,Body = -m x_dd z_S - m z_dd x_S (eq. 4.31), accelerometer orientation ignored."""
+    """M_y,Body = -m x_dd z_S - m z_dd x_S (eq. 4.31), accelerometer orientation ignored. As printed;
+    the ground's moment would have +m z x_dd, while the z_dd x term's sign is right (README, "Signs")."""
     return -mass * x_dd * z_com - mass * z_dd * x_com
 
 
