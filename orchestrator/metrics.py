@@ -2,6 +2,12 @@
 
 The ZMP figures are taken over the thesis' measurement window, from the leg lift for
 WINDOW seconds (or to the end of the run); the fall, ball and arm over the whole run.
+
+An estimator's lag includes the co-simulation's own delay: in Jacobi order every torque_model
+output at t is computed from the plant's signals at t - 10 ms, so an estimate that is exact at
+its inputs' time shows a lag of 10 ms. In Gauss-Seidel order the torque model reads the plant's
+newest outputs: without control the lags are one step less; with control the PID's loop closes
+sooner and the run itself differs (measured: README, "Results").
 """
 
 from __future__ import annotations
@@ -22,7 +28,8 @@ MAX_LAG = 20                    # steps searched for the lag of an estimator
 class EstimatorScore:
     rms: float                  # m
     peak: float                 # m, largest |error|
-    lag: float                  # s, shift of the estimate that fits the truth best (> 0: late, < 0: early)
+    lag: float                  # s, shift of the estimate that fits the truth best (> 0: late, < 0: early),
+                                # the master's step included (Jacobi: + 10 ms)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from orchestrator.cli import main
 from orchestrator.direct_loop import run_direct
 from orchestrator.fmu_log import FmuLog
 from orchestrator.kick_timing import span_of_system
+from orchestrator.metrics import ESTIMATORS, figures
 from orchestrator.project_ssp import build_project_ssp
 from orchestrator.results import read_results
 from orchestrator.simulation import loaded, simulate
@@ -84,6 +85,17 @@ def test_without_control_gauss_seidel_is_the_jacobi_run_one_step_earlier(runs):
         assert shifted <= 1e-2 * unshifted, variable
     # the kick generator has no inputs: the same in both orders
     assert np.array_equal(jacobi.get("q_ref.RHipPitch"), gauss_seidel.get("q_ref.RHipPitch"))
+
+
+def test_the_estimators_lags_include_the_jacobi_step(runs):
+    """In Jacobi order the torque model steps from the plant's outputs of the step before, so each estimate at
+    t comes from the plant's signals at t - 10 ms: summary.json's lags are one step longer than in
+    Gauss-Seidel order, where it reads the plant's newest. Nearly exact estimates lag by that step alone."""
+    jacobi = figures(read_results(runs(parameter_set="reality-nocontrol"))).estimators
+    gauss_seidel = figures(read_results(runs("gauss-seidel", parameter_set="reality-nocontrol"))).estimators
+    lags = {name: (round(jacobi[name].lag, 9), round(gauss_seidel[name].lag, 9)) for name in ESTIMATORS}
+    assert all(j - g == pytest.approx(0.01) for j, g in lags.values()), lags
+    assert lags["zmp.fsr"] == lags["zmp.rigid_body"] == (0.01, 0.0), lags
 
 
 def test_no_control_passes_the_feed_forward_through(runs):
