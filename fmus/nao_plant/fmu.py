@@ -25,7 +25,7 @@ class NaoPlantSlave(ContractSlave):
     description = ("NAO H25 V3.3 in MuJoCo: rate-limited position servos, encoders, IMU, FSRs and "
                    "ground truth (contact CoP/ZMP, ankle moment, CoM) at 10 ms.")
     bundle = ("nao_description",)
-    requirements = ("mujoco>=3.3,<5", "numpy>=1.26,<3", "pillow>=10,<14")
+    requirements = ("mujoco>=3.7,<5", "numpy>=1.26,<3", "pillow>=10,<14")   # floor: pyproject.toml
     variable_step = True          # any whole multiple of the physics timestep (check_step)
     step_size = STEP
     stop_time = 5.0
