@@ -51,7 +51,9 @@ import time
 from fractions import Fraction
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+_CLONE = Path(__file__).resolve().parents[1]
+if (_CLONE / "orchestrator").is_dir() and str(_CLONE) not in sys.path:   # run by path in a clone
+    sys.path.insert(0, str(_CLONE))
 
 MARKER = "BENCH_RESULT "
 ROWS = ("plant_core", "direct", "master_jacobi", "master_gauss_seidel", "libcosim", "ecos")

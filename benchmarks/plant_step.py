@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+_CLONE = Path(__file__).resolve().parents[1]
+if (_CLONE / "orchestrator").is_dir() and str(_CLONE) not in sys.path:   # run by path in a clone
+    sys.path.insert(0, str(_CLONE))
 
 from fmus.nao_description import robot  # noqa: E402
 from fmus.nao_plant.core import INPUT_NAMES, OUTPUT_NAMES, NaoPlant  # noqa: E402

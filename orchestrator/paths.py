@@ -1,12 +1,33 @@
-"""Where the project's inputs and outputs live."""
+"""Where the project's inputs and outputs live: the one place that knows.
 
+In a clone (editable install, or pytest in the checkout) everything is relative to the clone:
+the inputs in ssp/ and benchmarks/, the outputs in build/ and results/, wherever `naokick` is
+started. From an installed wheel the inputs are package data (pyproject.toml maps ssp/ to
+orchestrator/ssp/ and benchmarks/ to orchestrator/benchmarks/) and the outputs go into the
+current folder, never into site-packages.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
 from pathlib import Path
 
 _CHECKOUT = Path(__file__).resolve().parents[1]
-# In a clone (editable install) everything is relative to the clone; otherwise to the
-# current directory.
-PROJECT_ROOT = _CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()
+IN_CHECKOUT = (_CHECKOUT / "pyproject.toml").is_file() and (_CHECKOUT / "ssp").is_dir()
+
+
+def _installed_data(name: str) -> Path:
+    """orchestrator/<name>/ of the installed package, as a folder on disk."""
+    return Path(str(resources.files(__package__) / name))
+
+
+# where build/ and results/ go: the clone, or the current folder
+PROJECT_ROOT = _CHECKOUT if IN_CHECKOUT else Path.cwd()
 BUILD_DIR = PROJECT_ROOT / "build"
 FMU_DIR = BUILD_DIR / "fmus"
-SSP_SOURCE_DIR = PROJECT_ROOT / "ssp"
 RESULTS_DIR = PROJECT_ROOT / "results"
+
+# the inputs: the SSDs, their .ssv sets and generator; the bench's worker
+SSP_SOURCE_DIR = _CHECKOUT / "ssp" if IN_CHECKOUT else _installed_data("ssp")
+BENCHMARKS_DIR = _CHECKOUT / "benchmarks" if IN_CHECKOUT else _installed_data("benchmarks")
+PYPROJECT = _CHECKOUT / "pyproject.toml" if IN_CHECKOUT else None

@@ -1,6 +1,9 @@
 """Write the project's SSP sources in ssp/: the system, its variant and the parameter sets.
 
-    python ssp/generate.py
+    python ssp/generate.py [--out DIR]
+
+(from an installed wheel: python -m orchestrator.ssp.generate --out DIR; the default is this
+folder in a clone, ./ssp elsewhere: never site-packages)
 
 - SystemStructure.ssd: the four FMUs wired by the interface contract (fmus/README.md).
 - arm_passthrough.ssd: the same system with the PID swapped for the pass-through FMU.
@@ -15,6 +18,7 @@ tests/ssp checks that these files are what this script writes.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import sys
 import typing
@@ -22,13 +26,14 @@ from fractions import Fraction
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-if str(HERE.parent) not in sys.path:          # run as a script from anywhere
+if (HERE.parent / "orchestrator").is_dir() and str(HERE.parent) not in sys.path:   # run by path in a clone
     sys.path.insert(0, str(HERE.parent))
 
 from fmus.kick_generator.core import KickGenerator  # noqa: E402
 from fmus.kick_generator.parameters import PARAMETER_SETS as KICK_SETS, KickParameters  # noqa: E402
 from fmus.nao_description import aldebaran, robot  # noqa: E402
 from fmus.pid_antiwindup.controller import PARAMETER_SETS as PID_SETS  # noqa: E402
+from orchestrator import paths  # noqa: E402
 from orchestrator.kick_timing import span_of_core  # noqa: E402
 from orchestrator.ssd_writer import (ComponentSpec, ConnectionSpec, ConnectorSpec, ssd_document,  # noqa: E402
                                      ssv_document)
@@ -114,12 +119,16 @@ def files() -> dict[str, bytes]:
     return out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description="Write the project's SSDs and parameter sets.")
+    parser.add_argument("--out", type=Path, default=paths.SSP_SOURCE_DIR if paths.IN_CHECKOUT else Path("ssp"),
+                        help="folder to write into (default: %(default)s)")
+    out = parser.parse_args(argv).out
     for relative, content in files().items():
-        path = HERE / relative
+        path = out / relative
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(content)
-        print(path.relative_to(HERE.parent))
+        print(path)
 
 
 if __name__ == "__main__":

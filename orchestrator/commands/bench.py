@@ -27,7 +27,7 @@ from ..results import write_text_atomically
 from ..simulation import loaded, timeline_of
 from ..timeline import exact
 
-WORKER = paths.PROJECT_ROOT / "benchmarks" / "kick_runs.py"
+WORKER = paths.BENCHMARKS_DIR / "kick_runs.py"
 MARKER = "BENCH_RESULT "
 PARAMETER_SET = "reality"          # the set benchmarks/kick_runs.py runs
 TOLERANCE = 1e-9          # |final output - reference|; the rows agree exactly on this machine
@@ -87,7 +87,7 @@ def register(subparsers) -> None:
 def worker(args: list[str], timeout: float = 600.0) -> dict:
     """Run benchmarks/kick_runs.py once in a fresh process; its result line as a dict."""
     if not WORKER.exists():
-        raise UserError(f"{WORKER} is missing: naokick bench runs from a clone of the project")
+        raise UserError(f"{WORKER} is missing: reinstall nao-kick-cosim")
     command = [sys.executable, str(WORKER), *args]
     shown = " ".join(shlex.quote(part) for part in command)
     try:
