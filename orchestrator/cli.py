@@ -10,6 +10,8 @@ import signal
 import sys
 import threading
 
+from .versions import add_version_argument
+
 # sub-command modules in orchestrator/commands/, in the order `--help` lists them
 COMMANDS = ("run", "build", "validate", "plot", "host_env", "bench")
 # a module name with "_" is the command with "-" (host_env: `naokick host-env`)
@@ -19,6 +21,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="naokick", description="FMI co-simulation of a kicking NAO: build the FMUs, run the "
                                     "kick from the SSP system description, plot and check the results.")
+    add_version_argument(parser)
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"orchestrator.commands.{name}").register(subparsers)

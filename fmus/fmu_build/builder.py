@@ -45,13 +45,15 @@ from pathlib import Path
 
 import pythonfmu
 
+from orchestrator.versions import package_version
+
 from ..fmu_runtime.slave import ContractSlave
 from . import model_description
 from .python_runtime import RUNTIME_RECORD, PythonRuntimeError, runtime_record
 
 FMUS_DIR = Path(__file__).resolve().parents[1]          # the fmus/ package
 SHIM_SOURCE = Path(__file__).with_name("status_shim.c")
-PROJECT_VERSION = "0.1.0"
+PROJECT_VERSION = package_version()        # pyproject.toml's
 ALWAYS_BUNDLED = ("fmu_runtime",)
 NOT_BUNDLED = {"__pycache__", "tests"}
 BUNDLED_SUFFIXES = {".py", ".xml", ".md", ".json", ".csv", ".txt"}
