@@ -35,7 +35,9 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+_CLONE = Path(__file__).resolve().parents[1]
+if (_CLONE / "orchestrator").is_dir() and str(_CLONE) not in sys.path:   # run by path in a clone
+    sys.path.insert(0, str(_CLONE))
 
 FMUS = ("arm_passthrough", "kick_generator", "nao_plant", "pid_antiwindup", "torque_model")
 START = {"nao_plant": {"initial_pose": "kick-ready", "ball.enabled": True}}
