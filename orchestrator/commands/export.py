@@ -114,9 +114,9 @@ def readme(fmus: list[Path], ssp: Path) -> str:
               "host's log names the missing file and what to set.",
               "- Binaries: `binaries/linux64` (tried); the `binaries/win64` DLL is pythonfmu's own, untested.",
               "", "## Tried", "",
-              "The ecos command line, in this folder (`ecos` is in ecospy's wheel, `ecospy/binaries/ecos`; it "
-              "needs `unzip` on its PATH):", "", "```bash",
-              f"ecos simulate --path {SSP_NAME} --stepSize {step:g}"
+              "The ecos command line, in this folder (`ecos` is in ecospy's wheel, `ecospy/binaries/ecos`, "
+              "without its run bit: `chmod +x` a copy; it needs `unzip` on its PATH):", "", "```bash",
+              f"./ecos simulate --path {SSP_NAME} --stepSize {step:g}"
               + (f" --stopTime {stop:g}" if stop is not None else "") + f" --parameterSet {first}",
               "```", "",
               "libcosimpy: `CosimExecution.from_ssp_file(\"nao_kick.ssp\", step_size=10_000_000)` (the step in "
