@@ -20,6 +20,9 @@ import pytest
 from fmus.fmu_build.builder import BUNDLED_SUFFIXES, components
 from orchestrator.cli import main
 from orchestrator.project_ssp import build_project_ssp
+from orchestrator.results import read_results
+from tests.fmu_build.c_host import clean_environment
+from tests.third_party.tools import read_ecos_csv, runnable_ecos
 
 pytestmark = [pytest.mark.slow, pytest.mark.fmu]
 
@@ -207,6 +210,22 @@ def test_the_installed_wheel_runs_the_kick_in_any_folder(distributions, checkout
     assert "0.01 s and nothing else" in readme and "532 steps" in readme
     assert "`reality`, `reality-nocontrol`, `simulation`, `simulation-nocontrol`" in readme
     assert str(venv / "bin" / "python") in readme                        # the Python the FMUs record
+    with zipfile.ZipFile(exported / "nao_plant.fmu") as fmu:
+        record = fmu.read("resources/python_runtime.txt").decode().splitlines()
+    site_packages = next(venv.glob("lib/python3*/site-packages"))
+    assert f"executable {venv / 'bin' / 'python'}" in record and f"path {site_packages}" in record
+
+    # a host that is not Python, with nothing set, runs the export as the README there says
+    host = tmp_path_factory.mktemp("ecos_cli")
+    ecos = runnable_ecos(host)
+    done = subprocess.run([ecos, "simulate", "--path", exported / "nao_kick.ssp", "--stepSize", "0.01",
+                           "--stopTime", "1", "--parameterSet", "reality"], cwd=host, capture_output=True,
+                          text=True, timeout=600, env=clean_environment(host))
+    assert done.returncode == 0 and "Wrote CSV data" in done.stdout, (done.stdout + done.stderr)[-2000:]
+    theirs, ours = read_ecos_csv(host / "nao_kick.csv"), read_results(work / "results" / "results.csv")
+    zmp, steps = "nao_plant.truth.zmp.x", len(theirs["time"])           # ecos' sum of steps may end a step short
+    assert steps >= 100 and list(theirs["time"]) == list(ours.time[:steps])
+    assert abs(theirs[zmp] - ours.columns[zmp][:steps]).max() <= 5e-7 + 1e-12      # its 6 decimals
 
     # the generator from the wheel writes what the checkout's ssp/ holds
     regenerated = work / "regenerated"
