@@ -153,7 +153,8 @@ def run_plant_core(ssp: Path, reference: Path, stop: Fraction | None = None) -> 
         begin = time.perf_counter()
         plant = DirectComponent("nao_plant", resolved, "fmus")
         plant.inputs.update(zip(INPUT_NAMES, commands[0].tolist()))
-        plant.build_core({v.name: v.type for v in resolved.models["nao_plant"].variables.values()})
+        plant.build_core({v.name: v.type for v in resolved.models["nao_plant"].variables.values()},
+                         float(timeline.start))
         core = plant.core
         initialised = time.perf_counter()
         step, h = core.step_vector, float(timeline.step)

@@ -59,8 +59,11 @@ class DirectComponent:
                 value = outputs[source][output]
                 inputs[target] = value if transform is None else value * transform[0] + transform[1]
 
-    def build_core(self, types: dict[str, str]) -> None:
-        """Pass the initial inputs to the wrapper and let it build the core, as at initialisation."""
+    def build_core(self, types: dict[str, str], start_time: float) -> None:
+        """Pass the initial inputs to the wrapper and let it build the core, as at initialisation
+        (in the FMI call order the wrapper enforces)."""
+        self.wrapper.setup_experiment(start_time)
+        self.wrapper.enter_initialization_mode()
         for name, value in self.inputs.items():
             self.set(name, types[name], value)
         self.wrapper.exit_initialization_mode()
@@ -116,7 +119,7 @@ def _loop(resolved, schedule, timeline: Timeline, package: str, recorder, progre
         c = components[name]
         c.take_inputs(outputs, ready)
         types = {v.name: v.type for v in resolved.models[name].variables.values()}
-        _failing(name, "configure", times[0], lambda c=c, t=types: c.build_core(t), (Exception,))
+        _failing(name, "configure", times[0], lambda c=c, t=types: c.build_core(t, times[0]), (Exception,))
         outputs[name] = c.core.outputs()
         ready.add(name)
 

@@ -43,6 +43,7 @@ class Instance:
 
     def __init__(self, fmu: LoadedFmu, name: str = "instance", logging_on: bool = False) -> None:
         self.fmu = fmu
+        self.name = name
         self.messages: list[Message] = []
 
         def log(env, instance, status, category, text):

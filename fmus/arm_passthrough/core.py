@@ -65,3 +65,10 @@ class ArmPassThrough:
         if outputs["u"] != 0.0:
             raise fields.error(f"state.outputs.u = {outputs['u']!r} is not 0 (the pass-through never deflects)")
         self._outputs, self._ticks = outputs, fields.integer("ticks", low=0)
+
+    def checkpoint(self) -> tuple:
+        """What `rollback` needs to undo the next step."""
+        return self._outputs, self._ticks
+
+    def rollback(self, checkpoint: tuple) -> None:
+        self._outputs, self._ticks = checkpoint

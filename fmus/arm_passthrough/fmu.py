@@ -37,3 +37,13 @@ class ArmPassThroughSlave(ContractSlave):
             self.core.step({"zmp": self.zmp, "enable": self.enable, "u_ff": self.u_ff})
         except ValueError as error:
             raise InputError(f"{self._who()}: {error}") from None
+
+    def step_checkpoint(self):
+        return self.core.checkpoint()
+
+    def step_rollback(self, checkpoint) -> None:
+        self.core.rollback(checkpoint)
+
+    def output_values(self) -> list:
+        outputs = self.core.outputs()
+        return [outputs["arm_cmd"], outputs["u"]]

@@ -25,4 +25,10 @@ class ParameterError(FmuError):
 
 
 class StepError(FmuError):
-    """A step the component cannot take (unsupported step size, unstable physics)."""
+    """A step the component cannot take (unsupported step size, unstable physics, a
+    communication point other than the FMU's time, a non-finite output)."""
+
+
+class CallOrderError(FmuError):
+    """A call the FMI 2.0 co-simulation state machine does not allow in the instance's
+    current state (fmi2DoStep before initialisation, fmi2ExitInitializationMode twice, ...)."""

@@ -6,7 +6,8 @@ A state (`FmuState.state_data`) is a dict of plain data (fmu_runtime/state_codec
     parameters  {FMI name: value} of every parameter
     inputs      {FMI name: value} of every input
     core        core.get_state() (None before the core is built)
-    flags       {"configured": bool, "initialized": bool}: the wrapper's own life cycle
+    flags       {"configured": bool, "initialized": bool, "phase", "start_time", "stop_time",
+                "time_ticks"}: the wrapper's own life cycle, its FMI 2.0 phase and time (slave.py)
     wrapper     what a wrapper adds (`wrapper_state`), e.g. the plant's video frame count
 
 `restore` checks all of it before it changes anything: the header (this FMU, this build,
@@ -42,7 +43,7 @@ FORMAT = state_codec.FORMAT_VERSION
 REJECTED_MAGIC = b"NKREJCT\x00"     # status_shim.c: STATE_REJECTED_MAGIC
 STATE_KEYS = ("header", "parameters", "inputs", "core", "flags", "wrapper")
 HEADER_KEYS = ("format", "model_identifier", "guid", "build")
-FLAG_KEYS = ("configured", "initialized")
+FLAG_KEYS = ("configured", "initialized", "phase", "start_time", "stop_time", "time_ticks")
 _KIND_OF = ((Real, "Real"), (Integer, "Integer"), (Boolean, "Boolean"), (String, "String"))
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
@@ -151,7 +152,7 @@ class FmuStateSupport:
             "parameters": {v.name: v.type(v.getter()) for v in parameters},
             "inputs": self.state_inputs(),
             "core": self.core.get_state() if configured else None,
-            "flags": {"configured": configured, "initialized": bool(self._initialized)},
+            "flags": {"configured": configured, "initialized": bool(self._initialized), **self._life_cycle_state()},
             "wrapper": self.wrapper_state(),
         })
 
@@ -180,17 +181,18 @@ class FmuStateSupport:
         inputs = self._checked_values(fields, "inputs", input_vars)
         flags = fields.section("flags", FLAG_KEYS)
         configured, initialized = flags.boolean("configured"), flags.boolean("initialized")
+        life_cycle = self._check_life_cycle(flags, configured)
         wrapper = self.check_wrapper_state(data["wrapper"])
 
         if not configured:
             if data["core"] is not None:
                 raise ValueError("state.core must be None in a state taken before the core was built")
-            return parameters, inputs, None, False, initialized, wrapper, True
+            return parameters, inputs, None, False, initialized, wrapper, True, life_cycle
         reuse = self._configured and self.core is not None and \
             [v.getter() for v in parameter_vars] == list(parameters.values())
         core = self.core if reuse else self._core_aside(parameter_vars, parameters)
         core.set_state(data["core"])          # checks every field first; the last step that may fail
-        return parameters, inputs, core, True, initialized, wrapper, not reuse
+        return parameters, inputs, core, True, initialized, wrapper, not reuse, life_cycle
 
     def _check_header(self, header: StateReader) -> None:
         own = self._identity
@@ -231,7 +233,8 @@ class FmuStateSupport:
             for v, value in zip(variables, current):
                 v.setter(value)
 
-    def _apply_restore(self, parameters, inputs, core, configured, initialized, wrapper, new_core) -> None:
+    def _apply_restore(self, parameters, inputs, core, configured, initialized, wrapper, new_core,
+                       life_cycle) -> None:
         """Install a checked plan: only assignments, nothing here may fail."""
         for v in self._state_variables()[0]:
             v.setter(parameters[v.name])
@@ -239,6 +242,7 @@ class FmuStateSupport:
         self.core = core
         self._configured = configured
         self._initialized = initialized
+        self._restore_life_cycle(life_cycle)
         self.apply_wrapper_state(wrapper, new_core)
         if configured:
             self.after_restore()

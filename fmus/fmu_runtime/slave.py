@@ -7,6 +7,14 @@ from the parameters, and delegates `step()`. This base adds what pythonfmu lacks
 - input checks: NaN, infinity or a value outside [min, max] is refused (nothing of that
   fmi2Set call is applied) with a message naming the variable and the value;
 - fixed parameters refused after initialisation;
+- the call order of FMI 2.0 co-simulation (the standard's state machine, section 4.2.4):
+  a call the instance's phase does not allow (`_ALLOWED`) is refused, fmi2DoStep only at the
+  instance's own time (start time + the steps taken, counted in whole ticks), never past a
+  defined stop time; an unknown value reference or one of another type is refused, named as
+  the host sent it (see "FMI 2.0 call order and time" below);
+- transactional steps: after each step every Real output must be finite and within its
+  declared [min, max]; otherwise the step is undone (`step_checkpoint`/`step_rollback`) and
+  refused, naming the output and the time;
 - errors that leave the instance alive: pythonfmu releases the Python instance on any
   exception (later calls would use freed memory), so no exception leaves an FMI entry
   point here. An error is logged with the marker of `errors.py`; the status shim
@@ -18,8 +26,8 @@ from the parameters, and delegates `step()`. This base adds what pythonfmu lacks
   references are looked up once (a master passes the same list every step) and the values
   are checked in one comparison each. Anything the fast path does not accept (an unknown
   reference, a wrong type, a value outside its range, NaN, a fixed parameter after
-  initialisation, outputs before the core is built) goes the per-value way below, so every
-  check and every error message is the same.
+  initialisation, outputs before the core is built, a phase that refuses the call) goes the
+  per-value way below, so every check and every error message is the same.
 
 Outside an FMU (a test calling the wrapper directly), errors are raised as usual.
 """
@@ -37,7 +45,7 @@ from typing import Any, Callable, ClassVar, Optional
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .errors import ERROR_MARKER, FmuError, InputError, StepError
+from .errors import ERROR_MARKER, CallOrderError, FmuError, InputError, StepError
 from .fmu_state import FmuStateSupport, build_identity
 from .units import check_unit
 
@@ -46,6 +54,44 @@ _VARIABILITY = {v.name: v for v in Fmi2Variability}
 _CONVERT = {Real: float, Integer: int, Boolean: bool, String: str}   # as Fmi2Slave.get_* converts
 _LARGEST = sys.float_info.max
 _PLAN_LIMIT = 256          # value-reference lists remembered per instance (a master uses a handful)
+
+# The phases of FMI 2.0 co-simulation (standard, section 4.2.4) an instance can be in. An
+# fmi2Error of ours changes nothing, so there is no "error" phase: the instance stays where it
+# was. fmi2Reset is pythonfmu's: it builds a new Python instance, which starts INSTANTIATED.
+INSTANTIATED = "instantiated"
+INITIALIZATION_MODE = "initializationMode"
+STEP_COMPLETE = "stepComplete"
+TERMINATED = "terminated"
+_GET = "fmi2Get*"
+_SET = "fmi2Set*"
+# the phases each call is allowed in (the standard's table; the FMU-state calls, fmi2Reset
+# and fmi2FreeInstance are allowed in every phase). Where the table is stricter:
+# - fmi2Set* of an input while instantiated: the table allows only variables with an
+#   `initial` attribute there, which inputs lack, but FMPy's simulate_fmu sets input start
+#   values in this phase (its settable_in_instantiated); harmless, so accepted;
+# - fmi2Get* in initialisation mode: the table allows outputs (and InitialUnknowns); a
+#   parameter or input read there is accepted too (it has its value already).
+_ALLOWED = {
+    "fmi2SetupExperiment": (INSTANTIATED,),
+    "fmi2EnterInitializationMode": (INSTANTIATED,),
+    "fmi2ExitInitializationMode": (INITIALIZATION_MODE,),
+    "fmi2DoStep": (STEP_COMPLETE,),
+    "fmi2Terminate": (STEP_COMPLETE,),
+    _GET: (INITIALIZATION_MODE, STEP_COMPLETE, TERMINATED),
+    _SET: (INSTANTIATED, INITIALIZATION_MODE, STEP_COMPLETE),
+}
+_WHY_NOT = {
+    INSTANTIATED: "the instance is not initialised yet (after fmi2Instantiate or fmi2Reset it needs "
+                  "fmi2SetupExperiment, fmi2EnterInitializationMode and fmi2ExitInitializationMode first)",
+    INITIALIZATION_MODE: "the instance is in initialisation mode (fmi2ExitInitializationMode comes first)",
+    STEP_COMPLETE: "the instance is initialised already (fmi2Reset starts over)",
+    TERMINATED: "the instance is terminated (fmi2Reset starts a new run)",
+}
+# fmi2DoStep's currentCommunicationPoint may differ from the FMU's own time by this much, in s,
+# plus as much relative to |t|: a host that adds its steps up in floats (ecos: t_532 =
+# 5.319999999999931) is off by rounding only; a whole step off is refused.
+TIME_TOLERANCE = 1e-9
+_VR_MASK = 0xFFFFFFFF      # pythonfmu passes fmi2ValueReference (unsigned) as a C int: -1 is 4294967295
 
 
 @dataclass(frozen=True)
@@ -118,6 +164,8 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         self._raw_getters: dict[int, Callable[[], Any]] = {}     # outputs: without the configure-on-read wrapper
         self._get_plans: dict[tuple, tuple] = {}
         self._set_plans: dict[tuple, _SetPlan] = {}
+        self._init_life_cycle()
+        self._real_outputs: list[tuple[str, float, float]] | None = None   # (name, low, high), see _check_outputs
 
     # --- declaring variables --------------------------------------------------------------
     def add_real(self, name: str, causality: str, description: str, *, unit: str | None = None,
@@ -193,6 +241,7 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         self._raw_getters[vr] = raw_getter
         self._get_plans.clear()
         self._set_plans.clear()
+        self._real_outputs = None
         self.info[vr] = info
         self._causality[vr] = causality
         if causality == "parameter" and variability == "fixed":
@@ -222,12 +271,20 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         path = Path(self.resources) / package / name
         return path if path.is_dir() else None
 
-    def _check(self, vr: int, value: Any, kind) -> None:
+    def _variable(self, vr: int, kind, entry: str):
+        """The variable of value reference `vr` if it is of type `kind`; else an InputError naming
+        the reference as the host sent it (unsigned)."""
         var = self.vars.get(vr)
         if var is None:
-            raise InputError(f"{self._who()}: no variable has valueReference {vr}")
+            sent = vr & _VR_MASK if isinstance(vr, int) else vr
+            raise InputError(f"{self._who()}: {entry}: no variable has valueReference {sent}")
         if not isinstance(var, kind):
-            raise InputError(f"{self._who()}: {var.name} is not of type {kind.__name__}")
+            raise InputError(f"{self._who()}: {entry}: {var.name} (valueReference {vr}) is of type "
+                             f"{type(var).__name__}, not {kind.__name__}")
+        return var
+
+    def _check(self, vr: int, value: Any, kind) -> None:
+        var = self._variable(vr, kind, f"fmi2Set{kind.__name__}")
         causality = self._causality[vr]
         if causality not in ("input", "parameter"):
             raise InputError(f"{self._who()}: {var.name} is an {causality} and cannot be set")
@@ -245,7 +302,8 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
 
     def _set(self, vrs, values, kind) -> None:
         plan = self._set_plan(vrs, kind)
-        if plan is not None and not (plan.fixed and self._initialized) and self._accepts(plan, values):
+        if (plan is not None and self._sets_allowed and not (plan.fixed and self._initialized)
+                and self._accepts(plan, values)):
             if plan.parameters:
                 self._configured = False
             for setter, value in zip(plan.setters, values):
@@ -298,6 +356,7 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         return True
 
     def _set_checked(self, vrs, values, kind) -> None:
+        self._require_phase(_SET, f"fmi2Set{kind.__name__}")
         for vr, value in zip(vrs, values):       # check all first: a refused call changes nothing
             self._check(vr, value, kind)
         for vr, value in zip(vrs, values):
@@ -350,13 +409,22 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
 
     def _get(self, vrs, kind, slow):
         """pythonfmu's Fmi2Slave.get_<type> (`slow`), from the getters looked up once per list of value
-        references. Before the core is built, and for a list with an unknown reference or a variable of
-        another type, `slow` runs: it builds the core, or raises what it always raised."""
-        if self._configured:
+        references. Before the core is built, in a phase that refuses gets, and for a list with an
+        unknown reference or a variable of another type, `_get_checked` decides."""
+        if self._configured and self._gets_allowed:
             getters = self._get_plan(vrs, kind)
             if getters is not None:
                 convert = _CONVERT[kind]
                 return [convert(getter()) for getter in getters]
+        return self._get_checked(vrs, kind, slow)
+
+    def _get_checked(self, vrs, kind, slow):
+        """The per-value path: the phase and every reference checked first, then `slow` (which
+        builds the core when an output is read before it exists)."""
+        entry = f"fmi2Get{kind.__name__}"
+        self._require_phase(_GET, entry)
+        for vr in vrs:
+            self._variable(vr, kind, entry)
         return slow(self, vrs)
 
     def _get_plan(self, vrs, kind) -> Optional[tuple]:
@@ -376,7 +444,10 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         return getters
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._guard("fmi2SetupExperiment", lambda: self.on_setup_experiment(start_time))
+        self._guard("fmi2SetupExperiment", lambda: self._setup_experiment(start_time, stop_time))
+
+    def enter_initialization_mode(self):
+        self._guard("fmi2EnterInitializationMode", self._enter_initialization)
 
     def exit_initialization_mode(self):
         self._guard("fmi2ExitInitializationMode", self._exit_initialization)
@@ -388,7 +459,7 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         return True
 
     def terminate(self):
-        self._guard("fmi2Terminate", self.on_terminate)
+        self._guard("fmi2Terminate", self._terminate)
 
     def _get_fmu_state(self):
         return self._guard("fmi2GetFMUstate", self.snapshot)
@@ -410,6 +481,120 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         if start_time != 0.0:
             self.log_info(f"{self._who()}: start time {start_time} s")
 
+    # --- FMI 2.0 call order and time ----------------------------------------------------------------
+    def _init_life_cycle(self) -> None:
+        self._enter_phase(INSTANTIATED)
+        self._start_time: Optional[float] = None    # of fmi2SetupExperiment
+        self._stop_time: Optional[float] = None     # None: not defined
+        self._time_ticks = 0                        # time quanta stepped since the start time
+        self._quantum: Optional[float] = None       # time_quantum(), from initialisation on
+        self._own_time: Optional[float] = None      # start time + ticks x quantum
+        self._step_seen = (None, 0)                 # (a step size check_step accepted, its ticks)
+
+    def _set_time_ticks(self, ticks: int) -> None:
+        self._time_ticks = ticks
+        if self._phase in (STEP_COMPLETE, TERMINATED):
+            self._quantum = self.time_quantum()
+            self._own_time = self._start_time + ticks * self._quantum
+        else:
+            self._quantum = self._own_time = None
+
+    def _enter_phase(self, phase: str) -> None:
+        self._phase = phase
+        self._gets_allowed = phase in _ALLOWED[_GET]     # read by the fast paths of fmi2Get/Set*
+        self._sets_allowed = phase in _ALLOWED[_SET]
+
+    def _require_phase(self, call: str, entry: str | None = None) -> None:
+        if self._phase not in _ALLOWED[call]:
+            raise CallOrderError(f"{self._who()}: {entry or call} is not allowed: {_WHY_NOT[self._phase]} "
+                                 "(FMI 2.0 co-simulation state machine)")
+
+    def own_time(self) -> Optional[float]:
+        """s: the start time + the steps taken, from whole ticks (never a sum of floats); None
+        before initialisation."""
+        return self._own_time
+
+    def _setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        self._require_phase("fmi2SetupExperiment")
+        if not math.isfinite(start_time):
+            raise InputError(f"{self._who()}: fmi2SetupExperiment: startTime = {start_time!r} s is not a finite number")
+        if stop_time is not None and not stop_time >= start_time:
+            raise InputError(f"{self._who()}: fmi2SetupExperiment: stopTime = {stop_time!r} s is not a time at "
+                             f"or after startTime = {start_time!r} s")
+        self.on_setup_experiment(start_time)
+        self._start_time, self._stop_time = float(start_time), stop_time    # the last call counts
+
+    def _enter_initialization(self) -> None:
+        self._require_phase("fmi2EnterInitializationMode")
+        if self._start_time is None:
+            raise CallOrderError(f"{self._who()}: fmi2EnterInitializationMode before fmi2SetupExperiment: FMI 2.0 "
+                                 "requires fmi2SetupExperiment at least once before, for the start time")
+        self._enter_phase(INITIALIZATION_MODE)
+
+    def _check_communication_point(self, current_time: float, step_size: float) -> int:
+        """The ticks of a step from `current_time` by `step_size`, or a StepError: the communication
+        point must be this instance's time (FMI 2.0: t_i+1 = t_i + h_i, the first t_0 the start
+        time), the step one this FMU can take (`check_step`), its end not past a defined stop time.
+        A master's usual call, exactly at this time with the step size of the step before, is
+        known to pass all but the stop time."""
+        seen, ticks = self._step_seen
+        if not (current_time == self._own_time and step_size == seen and self._configured):
+            ticks = self._check_new_communication_point(current_time, step_size)
+        stop = self._stop_time
+        if stop is not None:
+            end = self._start_time + (self._time_ticks + ticks) * self._quantum
+            if end > stop + TIME_TOLERANCE * (1.0 + abs(stop)):
+                raise StepError(f"{self._who()}: fmi2DoStep from t = {current_time!r} s by {step_size!r} s would "
+                                f"end at {end!r} s, past stopTime = {stop!r} s of fmi2SetupExperiment")
+        return ticks
+
+    def _check_new_communication_point(self, current_time: float, step_size: float) -> int:
+        who = self._who()
+        if not math.isfinite(current_time):
+            raise StepError(f"{who}: fmi2DoStep at currentCommunicationPoint = {current_time!r} s: not a finite number")
+        self.check_step(current_time, step_size)
+        quantum = self._quantum
+        own = self._own_time
+        if abs(current_time - own) > TIME_TOLERANCE * (1.0 + abs(own)):
+            relation = "goes back from" if current_time < own else "is ahead of"
+            raise StepError(f"{who}: fmi2DoStep at currentCommunicationPoint = {current_time!r} s {relation} this "
+                            f"instance's time {own!r} s (start time {self._start_time!r} s + {self._time_ticks} x "
+                            f"{quantum!r} s); step from there, or restore an FMU state")
+        ticks = round(step_size / quantum)
+        if ticks < 1 or abs(step_size / quantum - ticks) > 1e-6:
+            raise StepError(f"{who}: communication step {step_size!r} s at t = {current_time} s is not a whole "
+                            f"multiple of this FMU's time quantum {quantum!r} s")
+        self._step_seen = (step_size, ticks)
+        return ticks
+
+    def _life_cycle_state(self) -> dict[str, Any]:
+        """The phase and the time, for the flags of an FMU state (fmu_state.py; plain values)."""
+        return {"phase": self._phase, "start_time": self._start_time, "stop_time": self._stop_time,
+                "time_ticks": self._time_ticks}
+
+    def _check_life_cycle(self, flags, configured: bool) -> tuple:
+        """The phase and time of a state's flags (a StateReader), checked; ValueError otherwise."""
+        phase = flags.text("phase")
+        if phase not in _WHY_NOT:
+            raise flags.error(f"state.flags.phase = {phase!r} is not one of {list(_WHY_NOT)}")
+        start = flags.real("start_time", optional=True)
+        stop = flags.real("stop_time", finite=False, optional=True)
+        ticks = flags.integer("time_ticks", low=0)
+        if phase != INSTANTIATED and start is None:
+            raise flags.error(f"state.flags.start_time is None in phase {phase} (set by fmi2SetupExperiment)")
+        if phase in (STEP_COMPLETE, TERMINATED) and not configured:
+            raise flags.error(f"state.flags: phase {phase} without a core")
+        if stop is not None and not (start is not None and stop >= start):
+            raise flags.error(f"state.flags.stop_time = {stop!r} is not at or after start_time = {start!r}")
+        return phase, start, stop, ticks
+
+    def _restore_life_cycle(self, checked: tuple) -> None:
+        """Install what `_check_life_cycle` returned (after the core: the time quantum may be its)."""
+        phase, self._start_time, self._stop_time, ticks = checked
+        self._enter_phase(phase)
+        self._step_seen = (None, 0)
+        self._set_time_ticks(ticks)
+
     def on_terminate(self) -> None:
         pass
 
@@ -418,13 +603,30 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         self._configured = True
 
     def _exit_initialization(self) -> None:
+        self._require_phase("fmi2ExitInitializationMode")
         if not self._configured:
             self._configure_now()
         self._initialized = True
+        self._enter_phase(STEP_COMPLETE)
+        self._set_time_ticks(0)
+
+    def _terminate(self) -> None:
+        self._require_phase("fmi2Terminate")
+        self.on_terminate()
+        self._enter_phase(TERMINATED)
 
     def _do_step(self, current_time: float, step_size: float) -> None:
-        self.check_step(current_time, step_size)
-        self.step(current_time, step_size)
+        if self._phase is not STEP_COMPLETE:
+            self._require_phase("fmi2DoStep")
+        ticks = self._check_communication_point(current_time, step_size)
+        checkpoint = self.step_checkpoint()
+        try:
+            self.step(current_time, step_size)
+            self._check_outputs(ticks)
+        except BaseException:
+            self.step_rollback(checkpoint)
+            raise
+        self._set_time_ticks(self._time_ticks + ticks)
 
     def check_step(self, current_time: float, step_size: float) -> None:
         """Refuse a communication step this FMU's discretisation cannot take."""
@@ -436,6 +638,59 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         if not self.variable_step and abs(step_size - self.step_size) > 1e-9 * self.step_size:
             raise StepError(f"{self._who()}: takes communication steps of {self.step_size} s only, got "
                             f"{step_size!r} s at t = {current_time} s")
+
+    def time_quantum(self) -> float:
+        """s: every step this FMU takes is a whole number of these (its own time counts them).
+        A fixed-step FMU takes one per step; one with `variable_step` must override this."""
+        return self.step_size
+
+    # --- transactional steps ----------------------------------------------------------------------
+    def step_checkpoint(self) -> Any:
+        """What `step_rollback` needs to undo one step; taken before every step. The default is the
+        core's whole state (`get_state`, exact, not cheap): wrappers return what their step changes
+        (their core's `checkpoint()`)."""
+        return self.core.get_state()
+
+    def step_rollback(self, checkpoint: Any) -> None:
+        """Back to the `step_checkpoint()` before a step that failed."""
+        self.core.set_state(checkpoint)
+        self.after_restore()
+
+    def output_values(self) -> list:
+        """The Real outputs in value-reference order (what `_check_outputs` checks; override for speed)."""
+        return [getter() for getter in self._real_output_getters]
+
+    def _check_outputs(self, ticks: int) -> None:
+        """Every Real output finite and within its declared [min, max] after a step of `ticks`."""
+        if self._real_outputs is None:
+            self._index_real_outputs()
+        values = self.output_values()
+        total = sum(values)
+        if total - total == 0.0:                 # all finite (or the sum overflowed: the scan decides)
+            for i, low, high in self._ranged_outputs:
+                if not low <= values[i] <= high:
+                    break
+            else:
+                return
+        for (name, low, high), value in zip(self._real_outputs, values):
+            if not low <= value <= high:
+                info = self.info[self._vr_of_output[name]]
+                unit = f" {info.unit}" if info.unit else ""
+                why = ("is not a finite number" if not math.isfinite(value)
+                       else f"is outside its declared range [{info.min}, {info.max}]{unit}")
+                time = self._start_time + (self._time_ticks + ticks) * self._quantum
+                raise StepError(f"{self._who()}: output {name} = {value!r} at t = {time!r} s {why}; "
+                                "the step was undone")
+
+    def _index_real_outputs(self) -> None:
+        outputs = [(vr, var) for vr, var in self.vars.items()
+                   if isinstance(var, Real) and self._causality[vr] == "output"]
+        self._real_outputs = [(var.name, *_bounds(Real, self.info[vr])) for vr, var in outputs]
+        self._ranged_outputs = tuple((i, low, high) for i, (vr, _) in enumerate(outputs)
+                                     for low, high in [_bounds(Real, self.info[vr])]
+                                     if self.info[vr].min is not None or self.info[vr].max is not None)
+        self._real_output_getters = tuple(self._raw_getters[vr] for vr, _ in outputs)
+        self._vr_of_output = {var.name: vr for vr, var in outputs}
 
     # --- logging through the FMI logger -------------------------------------------------------
     def log_info(self, message: str) -> None:

@@ -80,6 +80,13 @@ class KickGenerator:
         fields.same("parameters", self._parameters_data)
         self.tick = fields.integer("tick", low=0)
 
+    def checkpoint(self) -> int:
+        """What `rollback` needs to undo the next step: the plan is fixed, only the tick moves."""
+        return self.tick
+
+    def rollback(self, checkpoint: int) -> None:
+        self.tick = checkpoint
+
     # --- what the kick did -----------------------------------------------------------------
     @property
     def com_iterations(self) -> int:

@@ -8,6 +8,9 @@ from .leg_ik import NaoKinematics
 from .parameters import PARAMETER_SETS, KickParameters, parameter_fields
 
 
+REAL_OUTPUTS = (*(f"q_ref.{joint}" for joint in COMMANDED_JOINTS), "arm_ff", "t_lift")   # declaration order
+
+
 class KickGeneratorSlave(ContractSlave):
     model_identifier = "kick_generator"
     description = ("The thesis' three-phase NAO kick (balance, wind-up, 20 ms kick), left leg standing: "
@@ -54,3 +57,14 @@ class KickGeneratorSlave(ContractSlave):
 
     def after_restore(self) -> None:
         self.values = self.core.outputs()
+
+    def step_checkpoint(self):
+        return self.core.checkpoint(), self.values
+
+    def output_values(self) -> list:
+        values = self.values
+        return [values[name] for name in REAL_OUTPUTS]
+
+    def step_rollback(self, checkpoint) -> None:
+        core, self.values = checkpoint
+        self.core.rollback(core)

@@ -388,6 +388,27 @@ class NaoPlant:
             upright = d.xmat[self._torso][8]                 # torso z axis . world z
             self._fallen = bool(upright < math.cos(FALLEN_TILT) or (part == 2).any())
 
+    # -- undoing a step (the FMU's transactional steps) ---------------------------------------------
+    def checkpoint(self) -> tuple:
+        """What `rollback` needs to undo the next step: the physics state and what `_sample`
+        changes (cheaper than `get_state`: no config, the RNG only when it draws)."""
+        physics = np.empty(self._step_start.size)
+        mujoco.mj_getState(self.model, self.data, physics, _STATE_SPEC)
+        cfg = self.config
+        draws = cfg.acc_noise > 0.0 or cfg.gyro_noise > 0.0 or cfg.fsr_noise > 0.0 or cfg.fsr_dropout_rate > 0.0
+        return (physics, self._ticks, self._rng.bit_generator.state if draws else None, self._dropout_left,
+                self._fallen, self._failure, self._out.copy(), self.values)
+
+    def rollback(self, checkpoint: tuple) -> None:
+        """Back to the `checkpoint()` taken before a step, e.g. one whose physics blew up."""
+        physics, self._ticks, rng, self._dropout_left, self._fallen, self._failure, out, self.values = checkpoint
+        mujoco.mj_setState(self.model, self.data, physics, _STATE_SPEC)
+        if rng is not None:
+            self._rng.bit_generator.state = rng
+        self._out[:] = out
+        self.data.warning.number[:] = 0
+        mujoco.mj_forward(self.model, self.data)     # contacts and sensors of the restored state
+
     # -- state (exact rollback) --------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
         """Everything the next steps depend on, as plain data (CONTRIBUTING.md, the core protocol):

@@ -12,12 +12,13 @@ from ..fmu_runtime.errors import FmuError, ParameterError, StepError
 from ..fmu_runtime.slave import ContractSlave
 from ..fmu_runtime.state_fields import StateReader
 from ..nao_description import robot
-from .core import INPUT_NAMES, STEP, NaoPlant, PhysicsError, PlantConfig, scene_ball_position
+from .core import INPUT_NAMES, OUTPUT_NAMES, STEP, NaoPlant, PhysicsError, PlantConfig, scene_ball_position
 # imported here, not when first needed: the package's path may be gone by then (_description_dir)
 from .rendering import VideoRecorder
 from .variables import OUTPUTS, PARAMETERS
 
 _DEFAULTS = PlantConfig()
+_FALLEN = OUTPUT_NAMES.index("fallen")     # the one Boolean among the core's values
 
 
 class NaoPlantSlave(ContractSlave):
@@ -110,6 +111,23 @@ class NaoPlantSlave(ContractSlave):
             except RuntimeError as error:
                 self.video = None
                 raise StepError(f"{self._who()}: {error}") from None
+
+    def time_quantum(self) -> float:
+        return self.core.config.physics_timestep
+
+    # -- transactional steps: the core's checkpoint and the video's frame count ---------------------
+    def step_checkpoint(self):
+        return self.core.checkpoint(), self.video.frame_count if self.video is not None else None
+
+    def step_rollback(self, checkpoint) -> None:
+        core, frames = checkpoint
+        self.core.rollback(core)
+        if self.video is not None and frames is not None:
+            self.video.truncate(frames)
+
+    def output_values(self) -> list:
+        values = self.core.values
+        return values[:_FALLEN] + values[_FALLEN + 1:]
 
     def on_terminate(self) -> None:
         if self.video is not None:

@@ -189,6 +189,13 @@ class PidController:
         self._outputs = {"arm_cmd": arm_cmd, "error": error, "u": arm_cmd - u_ff}
         self._ticks += 1
 
+    def checkpoint(self) -> tuple:
+        """What `rollback` needs to undo the next step (a step rebinds these, never changes them)."""
+        return self._state, self._outputs, self._ticks
+
+    def rollback(self, checkpoint: tuple) -> None:
+        self._state, self._outputs, self._ticks = checkpoint
+
     def _arm_command(self, w: float, u_ff: float) -> float:
         p = self.parameters
         travel = max(p.arm_max - u_ff, 0.0) if w > 0 else max(u_ff - p.arm_min, 0.0)

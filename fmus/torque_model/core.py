@@ -129,6 +129,26 @@ class TorqueModel:
             install()
         self.ticks, self.inputs, self._outputs, self.raw_moments = ticks, inputs, outputs, raw_moments
 
+    # --- undoing a step (the FMU's transactional steps) ---------------------------------------------
+    def _stepped_objects(self) -> tuple:
+        """The objects a step changes. A step only rebinds their attributes (new arrays, floats,
+        lists), never changes a value in place, so a shallow copy of their attributes is exact."""
+        rigid = self.rigid_body
+        return (self, self.differences, *self.filters.values(), self.cart_table, self.cart_table.difference,
+                self.cart_table.low_pass, rigid, rigid.tracker, rigid.low_pass_kinematic, rigid.low_pass_imu,
+                self.kinematics)
+
+    def checkpoint(self) -> tuple:
+        """What `rollback` needs to undo the next step (cheap: no copy of the model)."""
+        return dict(self.inputs), tuple((o, dict(o.__dict__)) for o in self._stepped_objects())
+
+    def rollback(self, checkpoint: tuple) -> None:
+        """Back to the `checkpoint()` taken before a step (the kinematics is placed anew by the next step)."""
+        inputs, saved = checkpoint
+        for obj, attributes in saved:
+            obj.__dict__.update(attributes)
+        self.inputs = inputs
+
     # --- inputs ----------------------------------------------------------------------------------
     def _accept(self, inputs: Mapping[str, float]) -> None:
         unknown = sorted(set(inputs) - set(INPUT_NAMES))

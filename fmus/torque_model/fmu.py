@@ -88,3 +88,17 @@ class TorqueModelSlave(ContractSlave):
             raise InputError(f"{self._who()}: {error}") from None
         self.values = self.core.outputs()
 
+    def time_quantum(self) -> float:
+        return self.core.parameters.cycle
+
+    def step_checkpoint(self):
+        return self.core.checkpoint(), self.values
+
+    def step_rollback(self, checkpoint) -> None:
+        core, self.values = checkpoint
+        self.core.rollback(core)
+
+    def output_values(self) -> list:
+        values = self.values
+        return [values[name] for name in OUTPUT_NAMES]
+

@@ -22,6 +22,8 @@ def wrapped(module, gain):
     def make():
         slave = module.EchoSlave(instance_name="echo", resources=None)
         slave.gain = gain
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
         slave.exit_initialization_mode()
         return slave.core, slave
     return make
@@ -39,7 +41,7 @@ def test_echo_core_state(echo_module):
         slave = slaves[id(core)]
         slave.core = core
         slave.u = 0.5 * k
-        slave.do_step(0.01 * k, 0.01)
+        slave.step(0.01 * k, 0.01)        # the wrapper's step alone: the core is driven from tick k
         return [core.y, core.steps]
 
     saved = check_core_state(make, drive, 3, 4)

@@ -21,6 +21,12 @@ class Core:
     def __init__(self, gain: float) -> None:
         self.gain, self.y, self.n = gain, 0.0, 0
 
+    def get_state(self) -> dict:
+        return {"y": self.y, "n": self.n}
+
+    def set_state(self, state: dict) -> None:
+        self.y, self.n = state["y"], state["n"]
+
 
 class Probe(ContractSlave):
     model_identifier = "probe"
@@ -74,8 +80,12 @@ def vr(slave: Probe, *names: str) -> list[int]:
     return [by_name[n] for n in names]
 
 
-def fresh(initialized: bool = False) -> Probe:
+def fresh(initialized: bool = False, phase: str = "instantiated") -> Probe:
+    """A new slave, instantiated; in initialisation mode or initialised if asked."""
     slave = Probe(instance_name="probe")
+    if initialized or phase != "instantiated":
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
     if initialized:
         slave.exit_initialization_mode()
     return slave
@@ -131,8 +141,9 @@ def test_accepted_sets_have_the_same_effect(kind, names, values):
     ("string", ["mode"], ["c"], "parameter mode = 'c' is not one of ['a', 'b']"),
     ("real", ["gain"], [-1.0], "parameter gain = -1.0 is outside [0.0, None]"),
     ("real", ["y"], [1.0], "y is an output and cannot be set"),
-    ("integer", ["u"], [1], "u is not of type Integer"),
-    ("real", [999], [1.0], "no variable has valueReference 999"),
+    ("integer", ["u"], [1], "fmi2SetInteger: u (valueReference 0) is of type Real, not Integer"),
+    ("real", [999], [1.0], "fmi2SetReal: no variable has valueReference 999"),
+    ("real", [-1], [1.0], "fmi2SetReal: no variable has valueReference 4294967295"),
 ])
 def test_refused_sets_give_the_same_error_and_change_nothing(kind, names, values, message):
     (error, text), (values_after, _, _, _) = both_sets(kind, names, values)
@@ -148,6 +159,8 @@ def test_accepted_sets_and_gets_take_the_fast_path():
     slave.set_boolean(vr(slave, "flag"), [True])
     slave.set_string(vr(slave, "mode"), ["b"])
     assert (slave.values["u"], slave.values["level"], slave.values["flag"], slave.values["mode"]) == (1.0, 4, True, "b")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     remembered = len(slave._get_plans)
     assert slave.get_real(vr(slave, "y", "u")) == [0.0, 1.0]
@@ -168,14 +181,16 @@ def test_a_value_of_the_wrong_type_is_left_to_the_per_value_checks():
 
 
 def both_gets(kind: str, refs, before_configure: bool = False):
-    fast, slow = fresh(), fresh()
+    """(outcome) of get_<kind> through the entry point and through the per-value path; in
+    initialisation mode before the core is built, else after one step."""
+    fast, slow = fresh(phase="initializationMode"), fresh(phase="initializationMode")
     for slave in (fast, slow):
         slave.set_real(vr(slave, "u", "gain"), [1.5, 3.0])
         if not before_configure:
             slave.exit_initialization_mode()
             slave.do_step(0.0, 0.01)
     got = outcome(lambda: getattr(fast, f"get_{kind}")(refs))
-    want = outcome(lambda: getattr(Fmi2Slave, f"get_{kind}")(slow, refs))
+    want = outcome(lambda: slow._get_checked(refs, KINDS[kind], getattr(Fmi2Slave, f"get_{kind}")))
     assert got == want
     assert state(fast) == state(slow)
     return got
@@ -188,7 +203,7 @@ def test_gets_give_the_values_of_pythonfmus_getters():
     assert both_gets("boolean", vr(slave, "positive", "flag")) == ("ok", [True, False])
     assert both_gets("string", vr(slave, "label", "mode")) == ("ok", ["a", "a"])
     # the remembered plan gives the new values after the next step
-    slave.exit_initialization_mode()
+    slave = fresh(initialized=True)
     refs = vr(slave, "y", "u")
     slave.set_real(vr(slave, "u"), [2.0])
     slave.do_step(0.0, 0.01)
@@ -198,30 +213,34 @@ def test_gets_give_the_values_of_pythonfmus_getters():
     assert slave.get_real(refs) == [-2.0, -1.0]
 
 
-def test_reading_an_output_before_initialisation_builds_the_core_once():
+def test_reading_an_output_in_initialisation_mode_builds_the_core_once():
     slave = fresh()
     assert both_gets("real", vr(slave, "y"), before_configure=True) == ("ok", [0.0])
-    probe = fresh()
+    probe = fresh(phase="initializationMode")
     probe.get_real(vr(probe, "y"))
     probe.get_real(vr(probe, "y"))
     assert probe.configured == 1
 
 
-@pytest.mark.parametrize("kind, names", [("real", ["y", "n"]), ("integer", ["y"]), ("boolean", ["u"])])
-def test_a_variable_of_another_type_gives_pythonfmus_error(kind, names):
+@pytest.mark.parametrize("kind, names, message", [
+    ("real", ["y", "n"], "fmi2GetReal: n (valueReference 9) is of type Integer, not Real"),
+    ("integer", ["y"], "fmi2GetInteger: y (valueReference 8) is of type Real, not Integer"),
+    ("boolean", ["u"], "fmi2GetBoolean: u (valueReference 0) is of type Real, not Boolean")])
+def test_a_variable_of_another_type_is_refused_naming_it(kind, names, message):
     slave = fresh()
     error, text = both_gets(kind, vr(slave, *names))
-    assert error is TypeError and "is not of type" in text
+    assert error is InputError and text == f"probe 'probe': {message}"
 
 
-def test_an_unknown_value_reference_gives_pythonfmus_error():
-    error, _ = both_gets("real", [999])
-    assert error is KeyError
+@pytest.mark.parametrize("sent, named", [(999, 999), (-1, 4294967295), (-2147483648, 2147483648)])
+def test_an_unknown_value_reference_is_refused_naming_it_as_the_host_sent_it(sent, named):
+    """pythonfmu passes the unsigned fmi2ValueReference as a C int: 4294967295 arrives as -1."""
+    error, text = both_gets("real", [0, sent])
+    assert error is InputError and text == f"probe 'probe': fmi2GetReal: no variable has valueReference {named}"
 
 
 def test_a_new_parameter_value_is_seen_through_the_remembered_plan():
-    slave = fresh()
-    slave.exit_initialization_mode()
+    slave = fresh(initialized=True)
     tune = vr(slave, "tune")
     assert slave.get_real(tune) == [1.0]
     slave.set_real(tune, [0.25])
@@ -230,8 +249,7 @@ def test_a_new_parameter_value_is_seen_through_the_remembered_plan():
 
 
 def test_remembered_plans_stay_bounded():
-    slave = fresh()
-    slave.exit_initialization_mode()
+    slave = fresh(initialized=True)
     refs = vr(slave, "u", "free", "wide", "gain", "tune", "y")
     for k in range(2000):
         chosen = [r for i, r in enumerate(refs) if k >> i & 1] or refs[:1]

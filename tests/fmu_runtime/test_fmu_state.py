@@ -58,7 +58,8 @@ def test_the_serialised_state_holds_header_parameters_inputs_core_and_flags(echo
                                 "build": info["digest"]},
                      "parameters": {"gain": 3.0}, "inputs": {"u": 1.0},
                      "core": {"gain": 3.0, "y": 3.0, "steps": 3},
-                     "flags": {"configured": True, "initialized": True}, "wrapper": {}}
+                     "flags": {"configured": True, "initialized": True, "phase": "stepComplete", "start_time": 0.0,
+                               "stop_time": None, "time_ticks": 3}, "wrapper": {}}
 
 
 def test_inputs_are_part_of_the_state(echo):
@@ -77,8 +78,11 @@ def test_a_state_before_initialisation_restores_to_before_initialisation(echo):
     inst.initialize(gain=4.0, u=1.0)
     inst.slave.doStep(0.0, 0.01)
     inst.slave.setFMUstate(early)
-    assert inst.get("gain", "u") == [2.0, 0.0]
+    assert inst.status_of(lambda: inst.get("gain")) == FMI2_ERROR, "instantiated again: not readable yet"
     assert inst.status_of(lambda: inst.set(gain=5.0)) == FMI2_OK, "not initialised: parameters may change"
+    inst.slave.setupExperiment(startTime=0.0)
+    inst.slave.enterInitializationMode()
+    assert inst.get("gain", "u") == [5.0, 0.0]
 
 
 def test_a_deserialised_state_serialises_to_the_same_bytes(echo):
@@ -160,6 +164,10 @@ def edit(path, value):
     (edit(("core", "gain"), 7.0), r"echo: state.gain = 7.0 is not 2.0"),
     (edit(("core",), None), r"state.core must be None in a state taken before|is a NoneType"),
     (edit(("flags", "initialized"), "yes"), r"state.flags.initialized = 'yes' is not a Boolean"),
+    (edit(("flags", "phase"), "running"), r"state.flags.phase = 'running' is not one of \['instantiated'"),
+    (edit(("flags", "time_ticks"), -1), r"state.flags.time_ticks = -1 is outside \[0, None\]"),
+    (edit(("flags", "start_time"), None), r"state.flags.start_time is None in phase stepComplete"),
+    (edit(("flags", "stop_time"), -1.0), r"state.flags.stop_time = -1.0 is not at or after start_time = 0.0"),
     (edit(("header", "build"), "0123456789ab"),
      r"state format 1 from build 0123456789ab \(guid [-0-9a-f]{36}\), this is format 1, build [0-9a-f]{12} "),
     (edit(("wrapper", "frames"), 3), r"state.wrapper has unknown fields \['frames'\]"),

@@ -25,6 +25,8 @@ def stepped(cls, steps=4, **attributes):
     slave = cls(instance_name="direct", resources=None)
     for name, value in attributes.items():
         setattr(slave, name, value)
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     for k in range(steps):
         slave.do_step(0.01 * k, 0.01)

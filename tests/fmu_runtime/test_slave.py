@@ -155,6 +155,8 @@ def test_add_parameters_declares_one_parameter_per_dataclass_field():
     assert (probe.info[gain].unit, probe.info[gain].min, probe.info[gain].start) == ("m", 0.0, 0.5)
     probe.set_real([gain], [2.0])
     probe.set_integer([by_name["count"].value_reference], [7])
+    probe.setup_experiment(0.0)
+    probe.enter_initialization_mode()          # values are read from initialisation mode on
     assert probe.settings["gain"] == 2.0 and probe.settings["count"] == 7
     probe.settings = {**probe.settings, "gain": 4.0}          # getters read through the attribute
     assert probe.get_real([gain]) == [4.0]

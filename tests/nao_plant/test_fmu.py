@@ -261,10 +261,40 @@ def test_a_restored_state_rolls_the_video_back_with_it(plant_fmu, tmp_path):
 def test_unstable_physics_becomes_step_error(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)             # MuJoCo's MUJOCO_LOG.TXT
     slave = NaoPlantSlave(instance_name="direct")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     slave.core.data.qvel[8] = math.nan
     with pytest.raises(StepError, match=r"nao_plant 'direct': nao_plant: physics unstable at t = 0.001 s"):
         slave.do_step(0.0, 0.01)
+
+
+def test_a_step_whose_physics_blows_up_is_undone_and_the_next_one_works(tmp_path, monkeypatch):
+    """The plant core latches a physics failure; the FMU's transactional step undoes the step
+    instead, so the same step with the same inputs then gives what an undisturbed plant gives."""
+    monkeypatch.chdir(tmp_path)             # MuJoCo's MUJOCO_LOG.TXT
+    plants = [NaoPlantSlave(instance_name=name) for name in ("undisturbed", "blown")]
+    for slave in plants:
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+        slave.do_step(0.0, 0.01)
+    undisturbed, blown = plants
+    advance = NaoPlant._advance
+
+    def blowing_up(plant, q_ref, ticks, stop_on_warning=False):
+        advance(plant, q_ref, ticks, stop_on_warning)
+        plant.data.qvel[8] = math.nan
+
+    monkeypatch.setattr(NaoPlant, "_advance", blowing_up)
+    with pytest.raises(StepError, match=r"nao_plant 'blown': nao_plant: physics unstable at t = 0.020 s"):
+        blown.do_step(0.01, 0.01)
+    monkeypatch.undo()
+    assert blown.core.time == 0.01 and blown.own_time() == 0.01
+    for k in range(1, 4):
+        for slave in plants:
+            slave.do_step(k * 0.01, 0.01)
+        assert blown.core.values == undisturbed.core.values
 
 
 def test_variable_table_matches_the_core():

@@ -18,10 +18,10 @@ DT = 0.01
 ARM_MAX = math.radians(119.5)
 
 
-def drive(inst, zmps, enables, u_ffs):
-    """Set the inputs at t_k, step, read the outputs at t_k + dt."""
+def drive(inst, zmps, enables, u_ffs, first_step=0):
+    """Set the inputs at t_k, step, read the outputs at t_k + dt (k from first_step: the FMU's time)."""
     rows = []
-    for k, (zmp, enable, u_ff) in enumerate(zip(zmps, enables, u_ffs)):
+    for k, (zmp, enable, u_ff) in enumerate(zip(zmps, enables, u_ffs), start=first_step):
         inst.set(zmp=float(zmp), enable=bool(enable), u_ff=float(u_ff))
         inst.slave.doStep(k * DT, DT)
         rows.append(inst.get("arm_cmd", "error", "u"))
@@ -143,8 +143,8 @@ def test_state_rollback_is_exact(pid_fmu):
     inst = Instance(pid_fmu, "rollback").initialize(**PARAMETER_SETS["simulation"], enable=True)
     drive(inst, [0.07] * 10, [True] * 10, [1.45] * 10)
     saved = inst.slave.getFMUstate()
-    first = drive(inst, [0.08, -0.03, 0.0], [True] * 3, [1.45] * 3)
+    first = drive(inst, [0.08, -0.03, 0.0], [True] * 3, [1.45] * 3, first_step=10)
     inst.slave.setFMUstate(saved)
-    again = drive(inst, [0.08, -0.03, 0.0], [True] * 3, [1.45] * 3)
+    again = drive(inst, [0.08, -0.03, 0.0], [True] * 3, [1.45] * 3, first_step=10)
     assert np.array_equal(first, again)
     inst.slave.freeFMUstate(saved)

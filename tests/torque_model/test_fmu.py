@@ -24,9 +24,10 @@ def samples():
     return simulate(duration=1.5, settle=0.5, amplitude=0.3, frequency=1.0)
 
 
-def drive(inst, samples):
+def drive(inst, samples, first_step=0):
+    """Set each sample's inputs, step from t = k dt (k from first_step: the FMU's time), read the outputs."""
     rows = []
-    for k, s in enumerate(samples):
+    for k, s in enumerate(samples, start=first_step):
         inst.set(**s.inputs)
         inst.slave.doStep(k * DT, DT)
         rows.append(inst.get(*OUTPUT_NAMES))
@@ -108,9 +109,9 @@ def test_state_rollback_is_exact(torque_model_fmu, samples):
     inst = Instance(torque_model_fmu, "state").initialize()
     drive(inst, samples[:30])
     saved = inst.slave.getFMUstate()
-    after = drive(inst, samples[30:40])
+    after = drive(inst, samples[30:40], first_step=30)
     inst.slave.setFMUstate(saved)
-    np.testing.assert_array_equal(drive(inst, samples[30:40]), after)
+    np.testing.assert_array_equal(drive(inst, samples[30:40], first_step=30), after)
     data = inst.slave.serializeFMUstate(saved)
     assert len(data) < 100_000
 

@@ -1,4 +1,5 @@
-"""A tiny FMU for testing the build and runtime machinery: y = gain * u, n counts steps."""
+"""A tiny FMU for testing the build and runtime machinery: y = gain * u, n counts steps (u = 7: a bug
+before the step, u = 8: a failure half-way through it)."""
 
 from ..fmu_runtime.errors import ParameterError
 from ..fmu_runtime.slave import ContractSlave
@@ -50,5 +51,7 @@ class EchoSlave(ContractSlave):
     def step(self, current_time: float, step_size: float) -> None:
         if self.u == 7.0:
             raise ZeroDivisionError("a bug in the step")
-        self.core.y = self.core.gain * self.u
         self.core.steps += 1
+        if self.u == 8.0:
+            raise RuntimeError("failed half-way")          # a core left half-updated
+        self.core.y = self.core.gain * self.u

@@ -1,0 +1,119 @@
+"""The rules every project FMU follows as a built FMU behind the status shim, driven by FMPy: the
+FMI 2.0 co-simulation call order with the FMU's own time, and value references named as sent."""
+
+import math
+
+import pytest
+
+from tests.fmi_harness import FMI2_ERROR, Instance, LoadedFmu
+
+NAMES = ("nao_plant", "kick_generator", "torque_model", "pid_antiwindup", "arm_passthrough")
+DT = 0.01
+
+
+@pytest.fixture(scope="module", params=NAMES)
+def fmu(request, project_fmu):
+    return LoadedFmu.load(project_fmu(request.param))
+
+
+def refused(inst, call, *phrases):
+    assert inst.status_of(call) == FMI2_ERROR
+    text = inst.last().text
+    assert inst.last().status == FMI2_ERROR and "\n" not in text and "Traceback" not in text
+    assert text.startswith(f"{inst.fmu.description.coSimulation.modelIdentifier} '{inst.name}': ")
+    for phrase in phrases:
+        assert phrase in text
+
+
+def first_output(fmu):
+    return next(v.name for v in fmu.description.modelVariables if v.causality == "output" and v.type == "Real")
+
+
+def test_the_call_order_and_the_time_are_enforced(fmu):
+    inst = Instance(fmu, "order")
+    output = first_output(fmu)
+    refused(inst, lambda: inst.slave.doStep(0.0, DT), "fmi2DoStep is not allowed", "not initialised")
+    refused(inst, lambda: inst.get(output), "fmi2GetReal is not allowed")
+    inst.slave.setupExperiment(startTime=0.0)
+    inst.slave.enterInitializationMode()
+    refused(inst, lambda: inst.slave.doStep(0.0, DT), "fmi2DoStep is not allowed", "in initialisation mode")
+    inst.slave.exitInitializationMode()
+    inst.slave.doStep(0.0, DT)
+    refused(inst, lambda: inst.slave.doStep(0.0, DT), "goes back from this instance's time 0.01 s")
+    refused(inst, lambda: inst.slave.doStep(math.nan, DT), "currentCommunicationPoint = nan s: not a finite number")
+    refused(inst, lambda: inst.slave.doStep(0.02, DT), "is ahead of this instance's time 0.01 s")
+    inst.slave.doStep(DT, DT)
+    after_two = inst.get(output)
+    saved = inst.slave.getFMUstate()
+    inst.slave.doStep(0.02, DT)
+    inst.slave.terminate()
+    refused(inst, lambda: inst.slave.doStep(0.03, DT), "fmi2DoStep is not allowed", "terminated")
+    inst.slave.setFMUstate(saved)                         # its time and phase: initialised at 0.02 s
+    assert inst.get(output) == after_two
+    refused(inst, lambda: inst.slave.doStep(0.03, DT), "is ahead of this instance's time 0.02 s")
+    inst.slave.doStep(0.02, DT)
+    inst.slave.freeFMUstate(saved)
+    inst.slave.reset()
+    refused(inst, lambda: inst.slave.doStep(0.03, DT), "fmi2DoStep is not allowed", "not initialised")
+    inst.initialize()
+    inst.slave.doStep(0.0, DT)
+
+
+def test_an_unknown_value_reference_is_named_as_the_host_sent_it(fmu):
+    inst = Instance(fmu, "references").initialize()
+    refused(inst, lambda: inst.slave.getReal([4294967295]), "fmi2GetReal: no variable has valueReference 4294967295")
+    refused(inst, lambda: inst.slave.setReal([4294967295], [0.0]),
+            "fmi2SetReal: no variable has valueReference 4294967295")
+    output = first_output(fmu)
+    vr = fmu.vr[output]
+    refused(inst, lambda: inst.slave.getBoolean([vr]),
+            f"fmi2GetBoolean: {output} (valueReference {vr}) is of type Real, not Boolean")
+    inst.slave.doStep(0.0, DT)
+
+
+# --- transactional steps, on the wrappers directly (no FMI) --------------------------------------------
+def started(name):
+    from fmus.fmu_build.builder import slave_class
+
+    slave = slave_class(name)(instance_name=f"direct_{name}")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    return slave
+
+
+def vary_inputs(slave, k):
+    """Every Real input moved around its start value (inside its range), differently at each k;
+    every Boolean input true (the PID's enable: its integrator has memory)."""
+    for vr, var in slave.vars.items():
+        info = slave.info[vr]
+        if slave._causality[vr] != "input":
+            continue
+        if isinstance(info.start, bool):
+            slave.set_boolean([vr], [True])
+        else:
+            low = info.start - 0.02 if info.min is None else max(info.min, info.start - 0.02)
+            high = info.start + 0.02 if info.max is None else min(info.max, info.start + 0.02)
+            slave.set_real([vr], [low + (high - low) * (0.5 + 0.5 * math.sin(1.7 * k + vr))])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_rolled_back_step_leaves_no_trace(name):
+    """step_checkpoint / step / step_rollback in the middle of a run (the kick generator moving, the
+    PID integrating): the run goes on as if the step had never been taken, to the bit (what a
+    refused fmi2DoStep relies on)."""
+    undisturbed, rolled_back = started(name), started(name)
+    for k in range(40):
+        if k == 30:
+            vary_inputs(rolled_back, 99)
+            checkpoint = rolled_back.step_checkpoint()
+            rolled_back.step(k * DT, DT)
+            assert rolled_back.output_values() != undisturbed.output_values()      # the step did something
+            rolled_back.step_rollback(checkpoint)
+        for slave in (undisturbed, rolled_back):
+            vary_inputs(slave, k)
+            slave.do_step(k * DT, DT)
+        assert rolled_back.output_values() == undisturbed.output_values()
+        assert rolled_back.core.time == undisturbed.core.time
+        # the wrappers' fast output_values give what the output getters give
+        assert undisturbed.output_values() == [getter() for getter in undisturbed._real_output_getters]
