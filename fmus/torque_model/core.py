@@ -25,7 +25,7 @@ from . import thesis_model as tm
 from .body_part_com import BodyPartCom
 from .differentiation import BackwardDifference
 from .filters import FirstOrderLowPass, smoothing_coefficient
-from .kinematics import NaoKinematics
+from .kinematics import SUPPORT_LEG, NaoKinematics
 from .parameters import TorqueModelParameters
 from .rigid_body import RigidBodyZmp
 from .support_polygon import clamp_to_polygon
@@ -204,7 +204,12 @@ class TorqueModel:
         static = tm.static_moment(com[0], p.m_without_foot, self.g)                          # 4.32
 
         cart_table = self.cart_table(com[0], com[2])                                         # 3.1
-        rigid = self.rigid_body(q, acc, gyro)
+        try:
+            rigid = self.rigid_body(q, acc, gyro)
+        except np.linalg.LinAlgError as error:      # not expected (rigid_body.support_leg_accelerations)
+            leg = ", ".join(f"q.{n} = {float(q[j[n]])!r}" for n in SUPPORT_LEG)
+            raise ValueError(f"torque_model: the rigid-body ZMP at t = {(self.ticks + 1) * p.cycle!r} s has no "
+                             f"solution ({error}) for the support leg at {leg} rad") from None
         return self._assemble(filtered["M.arm_l"], filtered["M.arm_r"], filtered["M.leg"], filtered["M.body"],
                               static, com, cart_table, self._fsr_zmp(), rigid)
 

@@ -51,6 +51,32 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
+# Near a singular pose the foot constraint's correction of the tracked accelerations grows as
+# 1 / sigma_min (measured: about 0.2 / (sigma_min / sigma_max) rad/s2 with the leg straight).
+# The kick corrects by at most 120 rad/s2 with sigma_min / sigma_max >= 0.016 (all four sets).
+LEG_CORRECTION_LIMIT = 250.0      # rad/s2: beyond it the exact solution is not trusted
+LEG_RCOND = 1e-3                  # singular values below this fraction of the largest are dropped
+
+
+def support_leg_accelerations(leg: np.ndarray, demand: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    """The support leg's joint accelerations that keep the foot still: `leg` @ result = `demand`.
+
+    `leg` (the foot's Jacobian in the leg's six joints) is singular at some legal poses, the
+    straight knee first (hip, knee and ankle pitch axes parallel and in one plane): the
+    constraint then fixes only five of the six accelerations, and near such a pose the exact
+    solution amplifies the signals' inconsistency. That is a limit of the method, not of the
+    robot: there the directions the constraint hardly determines keep the leg's own tracked
+    (`measured`) accelerations, and the constraint corrects the rest (truncated least squares)."""
+    try:
+        solved = np.linalg.solve(leg, demand)
+        if np.abs(solved - measured).max() <= LEG_CORRECTION_LIMIT:
+            return solved
+    except np.linalg.LinAlgError:
+        pass
+    correction, *_ = np.linalg.lstsq(leg, demand - leg @ measured, rcond=LEG_RCOND)
+    return measured + correction
+
+
 def contact_points(side: str) -> np.ndarray:
     """The sole's floor contact points of foot `side` in its ankle frame: the FSR spheres."""
     return np.array([(x, y, -aldebaran.FOOT_HEIGHT) for x, y in
@@ -117,8 +143,9 @@ class RigidBodyZmp:
             if self.base_motion == "complementary":
                 imu_linear = self._complementary(kinematic_base[:3], imu_linear)
             a[:3], a[3:6] = imu_linear, angular_acceleration
+            measured_leg = a[self.leg_v].copy()
             a[self.leg_v] = 0.0
-            a[self.leg_v] = np.linalg.solve(foot[:, self.leg_v], -(drift + foot @ a))
+            a[self.leg_v] = support_leg_accelerations(foot[:, self.leg_v], -(drift + foot @ a), measured_leg)
             for follower, leader in self.coupled_v:
                 a[follower] = a[leader]
 

@@ -172,3 +172,67 @@ def test_time_constant_reading_slows_the_filters():
 def test_not_a_parameter_object_is_refused():
     with pytest.raises(ValueError, match="is not a TorqueModelParameters"):
         TorqueModel({"tau_body": 0.65})
+
+
+def straight_leg_run(knee: float, steps: int = 8) -> list[dict[str, float]]:
+    """The stand pose with the support ankle at 0 and the knee at `knee`, arms swinging, the IMU
+    off rest: every output after each step."""
+    model = TorqueModel()
+    rows = []
+    for k in range(steps):
+        inputs = dict(start_inputs(), **{"q.LKneePitch": knee, "q.LAnklePitch": 0.0, "acc.x": 0.3 * math.sin(k),
+                                         "q.RShoulderPitch": 1.4 + 0.05 * k, "gyro.y": 0.1 * math.cos(k)})
+        model.step(inputs)
+        rows.append(model.outputs())
+    return rows
+
+
+def test_a_straight_support_leg_is_estimated_and_continuous_through_the_singular_pose():
+    """q.LKneePitch = q.LAnklePitch = 0 is a legal pose. The support leg's Jacobian is singular
+    there (hip, knee and ankle pitch axes parallel and in one plane), a limit of solving the foot
+    constraint, not of the robot: the estimates there are numbers, and a knee a micro-radian
+    either side gives the same to 1e-6 (the exact solve gave tens of mm apart, clamped)."""
+    straight = straight_leg_run(0.0)
+    assert all(math.isfinite(v) for row in straight for v in row.values())
+    for knee in (1e-6, -1e-6):
+        for row, row_straight in zip(straight_leg_run(knee), straight):
+            for name in ("zmp.rigid_body", "zmp.rigid_body_y"):
+                assert row[name] == pytest.approx(row_straight[name], abs=1e-6), (knee, name)
+
+
+def test_the_support_leg_solve_is_exact_where_well_posed_and_least_squares_where_not():
+    from fmus.torque_model.rigid_body import LEG_CORRECTION_LIMIT, LEG_RCOND, support_leg_accelerations
+
+    rng = np.random.default_rng(3)
+    leg, measured = rng.normal(size=(6, 6)), rng.normal(size=6)
+    demand = leg @ (measured + 10.0 * rng.normal(size=6))
+    assert np.array_equal(support_leg_accelerations(leg, demand, measured), np.linalg.solve(leg, demand))
+    # rank 5: the null direction keeps the measured acceleration, the rest fits the demand best
+    u, sigma, vt = np.linalg.svd(leg)
+    singular = (u * np.array([*sigma[:5], 0.0])) @ vt
+    result = support_leg_accelerations(singular, demand, measured)
+    null = vt[5]
+    assert null @ result == pytest.approx(null @ measured, abs=1e-12)
+    best = np.linalg.lstsq(singular, demand, rcond=None)[0]
+    assert np.linalg.norm(singular @ result - demand) == pytest.approx(np.linalg.norm(singular @ best - demand))
+    # nearly singular (below LEG_RCOND) with signals a little inconsistent along the direction it
+    # hardly determines: the exact solution would correct by 1 / sigma_min; treated as singular
+    nearly = (u * np.array([*sigma[:5], 0.1 * LEG_RCOND * sigma[0]])) @ vt
+    inconsistent = nearly @ (measured + rng.normal(size=6)) + 0.5 * u[:, 5]
+    assert np.abs(np.linalg.solve(nearly, inconsistent) - measured).max() > LEG_CORRECTION_LIMIT
+    result = support_leg_accelerations(nearly, inconsistent, measured)
+    assert null @ result == pytest.approx(null @ measured, abs=1e-9)
+
+
+def test_a_singular_rigid_body_solve_names_the_support_leg_and_the_time(monkeypatch):
+    model = TorqueModel()
+    model.step(start_inputs())
+
+    def singular(*args, **kwargs):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(model, "rigid_body", singular)
+    with pytest.raises(ValueError, match=r"torque_model: the rigid-body ZMP at t = 0.02 s has no solution \(Singular "
+                                         r"matrix\) for the support leg at q.LHipYawPitch = 0.0, .*q.LKneePitch = 0.8, "
+                                         r".*q.LAnkleRoll = 0.0 rad"):
+        model.step(start_inputs())

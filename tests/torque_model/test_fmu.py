@@ -140,3 +140,14 @@ def test_an_instance_runs_after_the_first_instances_folder_is_gone(torque_model_
     shutil.rmtree(tmp_path / "first")
     second = Instance(LoadedFmu.load(torque_model_fmu_path, tmp_path / "second"), "second").initialize()
     np.testing.assert_array_equal(drive(second, samples[:5]), core_outputs(samples[:5]))
+
+
+def test_a_straight_support_leg_is_estimated(torque_model_fmu):
+    """Before: 'Singular matrix' (fmi2Error) at every step with q.LKneePitch = q.LAnklePitch = 0."""
+    inst = Instance(torque_model_fmu, "straight").initialize(**{"q.LKneePitch": 0.0, "q.LAnklePitch": 0.0})
+    for k in range(5):
+        inst.set(**{"acc.x": 0.3 * math.sin(k)})
+        inst.slave.doStep(k * DT, DT)
+    values = inst.get(*OUTPUT_NAMES)
+    assert all(math.isfinite(v) for v in values)
+    assert abs(inst.get("zmp.rigid_body")[0]) < 0.2
