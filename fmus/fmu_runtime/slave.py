@@ -258,6 +258,12 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
     def _who(self) -> str:
         return f"{self.model_identifier} '{self.instance_name}'"
 
+    def core_message(self, error: Exception, doing: str = "") -> str:
+        """'<who>: [<doing>: ]<the core's message>', without the core's own '<model identifier>: '
+        prefix (one prefix per message)."""
+        text = str(error).removeprefix(f"{self.model_identifier}: ")
+        return f"{self._who()}: {doing + ': ' if doing else ''}{text}"
+
     def bundled_package_dir(self, name: str) -> Path | None:
         """fmus/<name> as bundled in this instance's own resources; None outside an FMU.
 

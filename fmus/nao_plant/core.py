@@ -70,6 +70,15 @@ class PhysicsError(RuntimeError):
     """The physics step went unstable (MuJoCo warning or a non-finite state)."""
 
 
+class PlantParameterError(ValueError):
+    """A refused PlantConfig field: `name` (the field), `value`, and `why` (a phrase that names no
+    other field), so that the FMU can name its own parameter instead."""
+
+    def __init__(self, name: str, value: Any, why: str) -> None:
+        super().__init__(f"nao_plant: parameter {name} = {value!r} {why}")
+        self.name, self.value, self.why = name, value, why
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """Parameters of the plant; imperfections default to off (README.md, "Parameters")."""
@@ -93,8 +102,7 @@ class PlantConfig:
     gyro_noise: float = 0.0                       # rad/s, std of white noise per axis
 
     def __post_init__(self) -> None:
-        def bad(name: str, value: Any, why: str) -> ValueError:
-            return ValueError(f"nao_plant: parameter {name} = {value!r} {why}")
+        bad = PlantParameterError
 
         poses = list(KEYFRAMES)
         if self.initial_pose not in poses:
@@ -126,7 +134,7 @@ class PlantConfig:
             raise bad("fsr_gain_error", self.fsr_gain_error, "must be in [0, 1) (the NAO's: up to 0.2)")
         if self.fsr_dropout_rate > 0.0 and self.fsr_dropout_duration <= 0.0:
             raise bad("fsr_dropout_duration", self.fsr_dropout_duration,
-                      "must be > 0 when fsr_dropout_rate > 0")
+                      "must be > 0 when the dropout rate is > 0")
         if len(self.acc_offset) != 3 or not all(math.isfinite(v) for v in self.acc_offset):
             raise bad("acc_offset", self.acc_offset, "must be three finite numbers (m/s2)")
 

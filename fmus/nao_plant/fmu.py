@@ -12,13 +12,17 @@ from ..fmu_runtime.errors import FmuError, ParameterError, StepError
 from ..fmu_runtime.slave import ContractSlave
 from ..fmu_runtime.state_fields import StateReader
 from ..nao_description import robot
-from .core import INPUT_NAMES, OUTPUT_NAMES, STEP, NaoPlant, PhysicsError, PlantConfig, scene_ball_position
+from .core import (INPUT_NAMES, OUTPUT_NAMES, STEP, NaoPlant, PhysicsError, PlantConfig, PlantParameterError,
+                   scene_ball_position)
 # imported here, not when first needed: the package's path may be gone by then (_description_dir)
 from .rendering import VideoRecorder
 from .variables import OUTPUTS, PARAMETERS
 
 _DEFAULTS = PlantConfig()
 _FALLEN = OUTPUT_NAMES.index("fallen")     # the one Boolean among the core's values
+# PlantConfig field -> the FMI parameters that set it
+FMI_NAMES = {p.key: (p.name,) for p in PARAMETERS}
+FMI_NAMES.update(acc_offset=tuple(f"sensor.acc_offset.{a}" for a in "xyz"), ball_position=("ball.x0", "ball.y0"))
 
 
 class NaoPlantSlave(ContractSlave):
@@ -80,8 +84,12 @@ class NaoPlantSlave(ContractSlave):
     def build_core(self) -> NaoPlant:
         try:
             return NaoPlant(self._config(), self._description_dir())
+        except PlantParameterError as error:
+            names = FMI_NAMES.get(error.name, (error.name,))
+            raise ParameterError(f"{self._who()}: parameter{'s' if len(names) > 1 else ''} {', '.join(names)} = "
+                                 f"{error.value!r} {error.why}") from None
         except ValueError as error:
-            raise ParameterError(f"{self._who()}: {error}") from None
+            raise ParameterError(self.core_message(error)) from None
 
     def configure(self) -> None:
         super().configure()
@@ -102,7 +110,7 @@ class NaoPlantSlave(ContractSlave):
         try:
             self.core.step_vector(self.q_ref, step_size)
         except PhysicsError as error:
-            raise StepError(f"{self._who()}: {error}") from None
+            raise StepError(self.core_message(error)) from None
         if self.core.fallen and not was_fallen:
             self.log_warning(f"{self._who()}: the robot has fallen at t = {self.core.time:.2f} s")
         if self.video is not None:
@@ -110,7 +118,7 @@ class NaoPlantSlave(ContractSlave):
                 self.video.capture_due(self.core.time, self.core.data)
             except RuntimeError as error:
                 self.video = None
-                raise StepError(f"{self._who()}: {error}") from None
+                raise StepError(self.core_message(error)) from None
 
     def time_quantum(self) -> float:
         return self.core.config.physics_timestep
@@ -135,7 +143,7 @@ class NaoPlantSlave(ContractSlave):
                 path = self.video.write()
             except (OSError, RuntimeError) as error:
                 self.video = None
-                raise FmuError(f"{self._who()}: writing the video failed: {error}") from None
+                raise FmuError(self.core_message(error, "writing the video failed")) from None
             self.log_info(f"{self._who()}: wrote {self.video.frame_count} frames to {path}")
             self._close_video()
 
@@ -148,7 +156,7 @@ class NaoPlantSlave(ContractSlave):
                                            self.parameters["video.fps"], self.parameters["video.width"],
                                            self.parameters["video.height"])
             except (ValueError, RuntimeError) as error:
-                raise ParameterError(f"{self._who()}: {error}") from None
+                raise ParameterError(self.core_message(error)) from None
             self.video.capture_due(self.core.time, self.core.data)
 
     def _close_video(self) -> None:

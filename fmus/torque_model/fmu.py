@@ -64,7 +64,7 @@ class TorqueModelSlave(ContractSlave):
         try:
             return TorqueModel(TorqueModelParameters(**self.parameter_values), self.bundled_package_dir("nao_description"))
         except ValueError as error:
-            raise ParameterError(f"{self._who()}: {error}") from None
+            raise ParameterError(self.core_message(error)) from None
 
     def configure(self) -> None:
         super().configure()
@@ -85,7 +85,7 @@ class TorqueModelSlave(ContractSlave):
         try:
             self.core.step(self.input_values)
         except ValueError as error:
-            raise InputError(f"{self._who()}: {error}") from None
+            raise InputError(self.core_message(error)) from None
         self.values = self.core.outputs()
 
     def time_quantum(self) -> float:

@@ -200,10 +200,29 @@ def test_step_sizes_multiples_of_the_physics_step_only(plant_fmu):
             in plant.inst.last().text)
 
 
-def test_bad_parameter_is_fmi2error_naming_it(plant_fmu):
+@pytest.mark.parametrize("values, message", [
+    ({"physics.timestep": 0.003}, "parameter physics.timestep = 0.003 must divide the 0.01 s communication step"),
+    ({"sensor.fsr_dropout_rate": 2.0, "sensor.fsr_dropout_duration": 0.0},
+     "parameter sensor.fsr_dropout_duration = 0.0 must be > 0 when the dropout rate is > 0"),
+])
+def test_bad_parameter_is_fmi2error_naming_it_by_its_fmi_name_with_one_prefix(plant_fmu, values, message):
     inst = Instance(plant_fmu, "badparam")
-    assert inst.initialize_status(**{"physics.timestep": 0.003}) == FMI2_ERROR
-    assert "parameter physics_timestep = 0.003 must divide the 0.01 s communication step" in inst.last().text
+    assert inst.initialize_status(**values) == FMI2_ERROR
+    assert inst.last().text == f"nao_plant 'badparam': {message}"
+
+
+def test_every_core_parameter_error_can_be_named_by_its_fmi_parameter():
+    from dataclasses import fields
+
+    from fmus.nao_plant.fmu import FMI_NAMES
+
+    names = {p.name for p in PARAMETERS}
+    for f in fields(PlantConfig):
+        assert set(FMI_NAMES[f.name]) <= names, f.name
+
+
+def test_initial_pose_is_one_of_the_keyframes(plant_fmu):
+    inst = Instance(plant_fmu, "badpose")
     assert inst.status_of(lambda: inst.set(initial_pose="sit")) == FMI2_ERROR
     assert "initial_pose = 'sit' is not one of ['stand', 'kick-ready']" in inst.last().text
 
@@ -265,7 +284,7 @@ def test_unstable_physics_becomes_step_error(tmp_path, monkeypatch):
     slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     slave.core.data.qvel[8] = math.nan
-    with pytest.raises(StepError, match=r"nao_plant 'direct': nao_plant: physics unstable at t = 0.001 s"):
+    with pytest.raises(StepError, match=r"^nao_plant 'direct': physics unstable at t = 0.001 s"):
         slave.do_step(0.0, 0.01)
 
 
@@ -287,7 +306,7 @@ def test_a_step_whose_physics_blows_up_is_undone_and_the_next_one_works(tmp_path
         plant.data.qvel[8] = math.nan
 
     monkeypatch.setattr(NaoPlant, "_advance", blowing_up)
-    with pytest.raises(StepError, match=r"nao_plant 'blown': nao_plant: physics unstable at t = 0.020 s"):
+    with pytest.raises(StepError, match=r"^nao_plant 'blown': physics unstable at t = 0.020 s"):
         blown.do_step(0.01, 0.01)
     monkeypatch.undo()
     assert blown.core.time == 0.01 and blown.own_time() == 0.01
