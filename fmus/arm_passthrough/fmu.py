@@ -2,6 +2,7 @@
 
 from ..fmu_runtime.errors import InputError
 from ..fmu_runtime.slave import ContractSlave
+from ..nao_description import signal_ranges
 from .core import ARM_LIMITS, STAND_ARM, ArmPassThrough
 
 
@@ -14,15 +15,17 @@ class ArmPassThroughSlave(ContractSlave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         self.zmp, self.enable, self.u_ff = 0.0, False, STAND_ARM
-        self.add_real("zmp", "input", "ZMP x in the support-ankle frame (unused; the PID's connector)", unit="m",
-                      start=0.0, getter=lambda: self.zmp, setter=lambda v: setattr(self, "zmp", v))
+        low, high = signal_ranges.zmp_range()
+        self.add_real("zmp", "input", "ZMP x in the support-ankle frame (unused; the PID's connector and range)",
+                      unit="m", start=0.0, min=low, max=high, getter=lambda: self.zmp,
+                      setter=lambda v: setattr(self, "zmp", v))
         self.add_boolean("enable", "input", "Control window (unused; the PID's connector)", start=False,
                          getter=lambda: self.enable, setter=lambda v: setattr(self, "enable", v))
         self.add_real("u_ff", "input", "Feed-forward support-arm ShoulderPitch", unit="rad", start=STAND_ARM,
                       min=ARM_LIMITS[0], max=ARM_LIMITS[1],
                       getter=lambda: self.u_ff, setter=lambda v: setattr(self, "u_ff", v))
         self.add_real("arm_cmd", "output", "Support-arm ShoulderPitch target = u_ff of the step before", unit="rad",
-                      getter=lambda: self.core.outputs()["arm_cmd"])
+                      min=ARM_LIMITS[0], max=ARM_LIMITS[1], getter=lambda: self.core.outputs()["arm_cmd"])
         self.add_real("u", "output", "Deflection from u_ff: always 0", unit="rad",
                       getter=lambda: self.core.outputs()["u"])
 

@@ -2,7 +2,7 @@
 
 from ..fmu_runtime.errors import ParameterError
 from ..fmu_runtime.slave import ContractSlave
-from ..nao_description.robot import COMMANDED_JOINTS
+from ..nao_description.robot import COMMANDED_JOINTS, JOINT_LIMITS
 from .core import KickGenerator
 from .leg_ik import NaoKinematics
 from .parameters import PARAMETER_SETS, KickParameters, parameter_fields
@@ -27,10 +27,12 @@ class KickGeneratorSlave(ContractSlave):
         self.values: dict = {}
         self.add_parameters(parameter_fields(), "parameters")
         for joint in COMMANDED_JOINTS:
-            self.add_real(f"q_ref.{joint}", "output", f"{joint} target", unit="rad",
+            self.add_real(f"q_ref.{joint}", "output", f"{joint} target (within its joint range)", unit="rad",
+                          min=JOINT_LIMITS[joint][0], max=JOINT_LIMITS[joint][1],
                           getter=lambda name=f"q_ref.{joint}": self.values[name])
         self.add_real("arm_ff", "output", "Nominal support-arm LShoulderPitch target: the PID's feed-forward",
-                      unit="rad", getter=lambda: self.values["arm_ff"])
+                      unit="rad", min=JOINT_LIMITS["LShoulderPitch"][0], max=JOINT_LIMITS["LShoulderPitch"][1],
+                      getter=lambda: self.values["arm_ff"])
         self.add_integer("phase", "output", "0 stand, 1 balance, 2 wind-up, 3 kick, 4 recover, 5 done",
                          getter=lambda: self.values["phase"])
         self.add_boolean("control_enable", "output", "True from the kick's start for control_duration (300 ms)",

@@ -27,6 +27,7 @@ import numpy as np
 from ..nao_description import aldebaran as A
 from ..nao_description import robot
 from ..fmu_runtime.state_fields import StateReader, copied, plain
+from ..nao_description import signal_ranges as ranges
 from ..nao_description.poses import KEYFRAMES
 
 STEP = 0.01                                  # s, communication step of the core protocol
@@ -36,6 +37,25 @@ GYRO_RANGE = math.radians(500.0)             # thesis 2.1.1: gyroscopes up to 50
 FALLEN_TILT = math.radians(45.0)             # torso z axis further than this from vertical
 FEET = ("LFoot", "RFoot")
 SIDES = ("L", "R")
+
+# [min, max] of each number of PlantConfig (the FMU declares the same): physical sensors and
+# conditions, and what bounds the sensors' outputs (nao_description.signal_ranges)
+PARAMETER_RANGES: dict[str, tuple[float, float]] = {
+    "physics_timestep": (1e-5, STEP),
+    "settle_time": (0.0, 10.0),
+    "encoder_resolution": (0.0, 0.1),
+    "acc_range": (1e-3, ranges.ACC_RANGE_MAX),
+    "gyro_range": (1e-3, ranges.GYRO_RANGE_MAX),
+    "fsr_offset": (-ranges.FSR_OFFSET_LIMIT, ranges.FSR_OFFSET_LIMIT),
+    "fsr_gain_error": (0.0, 0.99),
+    "fsr_noise": (0.0, ranges.FSR_NOISE_MAX),
+    "fsr_dropout_rate": (0.0, 100.0),                  # 1/s
+    "fsr_dropout_duration": (0.0, 10.0),               # s
+    "acc_offset": (-2.0 * A.G, 2.0 * A.G),             # each axis
+    "acc_noise": (0.0, A.G),
+    "gyro_noise": (0.0, 1.0),
+    "ball_position": (-10.0, 10.0),                    # m, each of x and y
+}
 
 INPUT_NAMES: tuple[str, ...] = tuple(f"q_ref.{j}" for j in robot.COMMANDED_JOINTS)
 OUTPUT_NAMES: tuple[str, ...] = (
@@ -111,32 +131,23 @@ class PlantConfig:
             raise bad("ball", self.ball, "must be a bool")
         if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool) or self.seed < 0:
             raise bad("seed", self.seed, "must be an integer >= 0")
-        if self.ball_position is not None:
-            if len(self.ball_position) != 2 or not all(math.isfinite(v) for v in self.ball_position):
-                raise bad("ball_position", self.ball_position, "must be two finite numbers (m) or None")
+        if self.ball_position is not None and len(self.ball_position) != 2:
+            raise bad("ball_position", self.ball_position, "must be two numbers (m) or None")
+        if len(self.acc_offset) != 3:
+            raise bad("acc_offset", self.acc_offset, "must be three numbers (m/s2)")
+        for name, (low, high) in PARAMETER_RANGES.items():
+            value = getattr(self, name)
+            for number in (() if value is None else value if isinstance(value, tuple) else (value,)):
+                if isinstance(number, bool) or not isinstance(number, (int, float, np.integer, np.floating)):
+                    raise bad(name, value, "must be a number")
+                if not (math.isfinite(number) and low <= number <= high):
+                    raise bad(name, value, f"is outside [{low!r}, {high!r}]")
         dt = self.physics_timestep
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= STEP):
-            raise bad("physics_timestep", dt, f"must be in (0, {STEP}] s")
         if abs(STEP / dt - round(STEP / dt)) > 1e-9:
             raise bad("physics_timestep", dt, f"must divide the {STEP} s communication step")
-        for name in ("settle_time", "encoder_resolution", "fsr_noise", "fsr_dropout_rate", "fsr_dropout_duration",
-                     "acc_noise", "gyro_noise"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise bad(name, value, "must be a finite number >= 0")
-        for name in ("acc_range", "gyro_range"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise bad(name, value, "must be a finite number > 0")
-        if not math.isfinite(self.fsr_offset):
-            raise bad("fsr_offset", self.fsr_offset, "must be a finite number (kg)")
-        if not (0.0 <= self.fsr_gain_error < 1.0):
-            raise bad("fsr_gain_error", self.fsr_gain_error, "must be in [0, 1) (the NAO's: up to 0.2)")
         if self.fsr_dropout_rate > 0.0 and self.fsr_dropout_duration <= 0.0:
             raise bad("fsr_dropout_duration", self.fsr_dropout_duration,
                       "must be > 0 when the dropout rate is > 0")
-        if len(self.acc_offset) != 3 or not all(math.isfinite(v) for v in self.acc_offset):
-            raise bad("acc_offset", self.acc_offset, "must be three finite numbers (m/s2)")
 
 
 def scene_ball_position(description_dir: Path | None = None) -> tuple[float, float]:
@@ -350,8 +361,9 @@ class NaoPlant:
         cfg = self.config
         force = self.data.sensordata[self._fsr_adr] * self._fsr_gain
         kg = np.clip(force, 0.0, A.FSR_RANGE_N) / A.G + cfg.fsr_offset
-        if cfg.fsr_noise > 0.0:
-            kg += self._rng.normal(0.0, cfg.fsr_noise, 8)
+        if cfg.fsr_noise > 0.0:       # Gaussian, truncated: the readings stay in signal_ranges.fsr_range
+            bound = ranges.FSR_NOISE_CLIP * cfg.fsr_noise
+            kg += np.clip(self._rng.normal(0.0, cfg.fsr_noise, 8), -bound, bound)
         if cfg.fsr_dropout_rate > 0.0:
             self._dropout_left = np.maximum(self._dropout_left - ticks, 0)
             if ticks:

@@ -67,7 +67,7 @@ class NaoPlantSlave(ContractSlave):
             if out.name == "fallen":
                 self.add_boolean(out.name, "output", out.description, getter=lambda i=i: self.core.values[i] != 0.0)
             else:
-                self.add_real(out.name, "output", out.description, unit=out.unit,
+                self.add_real(out.name, "output", out.description, unit=out.unit, min=out.min, max=out.max,
                               getter=lambda i=i: self.core.values[i])
 
     # -- life cycle ---------------------------------------------------------------------------

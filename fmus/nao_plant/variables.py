@@ -6,7 +6,9 @@ from dataclasses import dataclass
 
 from ..nao_description import aldebaran as A
 from ..nao_description import robot
+from ..nao_description import signal_ranges as ranges
 from ..nao_description.poses import KEYFRAMES
+from .core import PARAMETER_RANGES
 
 
 @dataclass(frozen=True)
@@ -14,6 +16,8 @@ class Output:
     name: str
     unit: str | None
     description: str
+    min: float | None = None      # declared, and kept: a step that would leave it is refused
+    max: float | None = None
 
 
 @dataclass(frozen=True)
@@ -31,13 +35,18 @@ class Parameter:
 _SENSOR_NAMES = {"FL": "front left", "FR": "front right", "RL": "rear left", "RR": "rear right"}
 
 OUTPUTS: tuple[Output, ...] = (
-    *(Output(f"q.{j}", "rad", f"Encoder angle of {j} (quantised to the encoder resolution)")
+    *(Output(f"q.{j}", "rad", f"Encoder angle of {j} (quantised to the encoder resolution); within the joint "
+                              f"range widened by {ranges.ENCODER_MARGIN} rad (soft joint limits)",
+             *ranges.encoder_range(j))
       for j in robot.JOINT_NAMES),
     *(Output(f"acc.{a}", "m/s2", f"Torso accelerometer {a}: specific force in the torso frame (at rest: z = +g), "
-                                 "saturating at the accelerometer range") for a in "xyz"),
-    *(Output(f"gyro.{a}", "rad/s", f"Torso gyroscope {a}: angular velocity in the torso frame") for a in "xyz"),
+                                 "saturating at the accelerometer range (sensor.acc_range)", *ranges.acc_range())
+      for a in "xyz"),
+    *(Output(f"gyro.{a}", "rad/s", f"Torso gyroscope {a}: angular velocity in the torso frame, saturating at "
+                                   "sensor.gyro_range", *ranges.gyro_range()) for a in "xyz"),
     *(Output(f"fsr.{s}.{f}", "kg", f"{'Left' if s == 'L' else 'Right'} foot FSR {_SENSOR_NAMES[f]}: normal force / g "
-                                   "as NAOqi reports it, 0-25 N saturating")
+                                   "as NAOqi reports it, 0-25 N saturating, plus offset and noise",
+             *ranges.fsr_range())
       for s in "LR" for f in A.FSR_ORDER),
     *(Output(f"truth.com.{a}", "m", f"Ground truth: whole-body CoM {a} in the left ankle frame (body LFoot)")
       for a in "xyz"),
@@ -56,39 +65,50 @@ OUTPUTS: tuple[Output, ...] = (
     Output("ball.vy", "m/s", "Ball velocity y, world frame (0 without a ball)"),
 )
 
+def _limits(key: str) -> dict:
+    """min and max of a PlantConfig number (its x/y/z parts share the field's)."""
+    low, high = PARAMETER_RANGES[key.split(".")[0]]
+    return {"min": low, "max": high}
+
+
 PARAMETERS: tuple[Parameter, ...] = (
     Parameter("initial_pose", "initial_pose", "String", None, "Start keyframe of nao.xml",
               choices=tuple(KEYFRAMES)),
     Parameter("ball.enabled", "ball", "Boolean", None, "SPL ball in the scene (scene_ball.xml)"),
-    Parameter("ball.x0", "ball_position.x", "Real", "m", "Ball start x, world frame (default: scene_ball.xml)"),
-    Parameter("ball.y0", "ball_position.y", "Real", "m", "Ball start y, world frame (default: scene_ball.xml)"),
+    Parameter("ball.x0", "ball_position.x", "Real", "m", "Ball start x, world frame (default: scene_ball.xml)",
+              **_limits("ball_position")),
+    Parameter("ball.y0", "ball_position.y", "Real", "m", "Ball start y, world frame (default: scene_ball.xml)",
+              **_limits("ball_position")),
     Parameter("seed", "seed", "Integer", None, "Seed of every random sensor imperfection", min=0, max=2**31 - 1),
     Parameter("physics.timestep", "physics_timestep", "Real", "s",
-              "MuJoCo timestep; the communication step must be a whole multiple of it", min=1e-5, max=0.01),
+              "MuJoCo timestep; the communication step must be a whole multiple of it", **_limits("physics_timestep")),
     Parameter("physics.settle_time", "settle_time", "Real", "s",
-              "Physics run before t = 0 so that the robot starts at rest on its loaded soles", min=0.0, max=10.0),
+              "Physics run before t = 0 so that the robot starts at rest on its loaded soles", **_limits("settle_time")),
     Parameter("sensor.encoder_resolution", "encoder_resolution", "Real", "rad",
-              "Encoder quantisation step (0: none; NAO: 0.1 deg)", min=0.0, max=0.1),
-    Parameter("sensor.acc_range", "acc_range", "Real", "m/s2", "Accelerometer saturation per axis (NAO: 2 g)",
-              min=1e-3),
-    Parameter("sensor.gyro_range", "gyro_range", "Real", "rad/s", "Gyroscope saturation per axis (NAO: 500 deg/s)",
-              min=1e-3),
-    Parameter("sensor.fsr_offset", "fsr_offset", "Real", "kg", "Offset added to every FSR reading"),
+              "Encoder quantisation step (0: none; NAO: 0.1 deg)", **_limits("encoder_resolution")),
+    Parameter("sensor.acc_range", "acc_range", "Real", "m/s2",
+              "Accelerometer saturation per axis (NAO: 2 g; at most 16 g, the widest MEMS range)", **_limits("acc_range")),
+    Parameter("sensor.gyro_range", "gyro_range", "Real", "rad/s",
+              "Gyroscope saturation per axis (NAO: 500 deg/s; at most 2000 deg/s, the widest MEMS range)",
+              **_limits("gyro_range")),
+    Parameter("sensor.fsr_offset", "fsr_offset", "Real", "kg", "Offset added to every FSR reading",
+              **_limits("fsr_offset")),
     Parameter("sensor.fsr_gain_error", "fsr_gain_error", "Real", "1",
               "Largest relative FSR gain error; each sensor's gain is drawn from U(1 - e, 1 + e) by the seed "
-              "(NAO: up to 0.2)", min=0.0, max=0.99),
-    Parameter("sensor.fsr_noise", "fsr_noise", "Real", "kg", "Standard deviation of white noise on each FSR reading",
-              min=0.0),
+              "(NAO: up to 0.2)", **_limits("fsr_gain_error")),
+    Parameter("sensor.fsr_noise", "fsr_noise", "Real", "kg",
+              f"Standard deviation of white Gaussian noise on each FSR reading, truncated at "
+              f"{ranges.FSR_NOISE_CLIP:g} deviations", **_limits("fsr_noise")),
     Parameter("sensor.fsr_dropout_rate", "fsr_dropout_rate", "Real", "1/s",
-              "Rate at which each FSR starts a dropout (Poisson, by the seed)", min=0.0),
+              "Rate at which each FSR starts a dropout (Poisson, by the seed)", **_limits("fsr_dropout_rate")),
     Parameter("sensor.fsr_dropout_duration", "fsr_dropout_duration", "Real", "s",
-              "Length of a dropout, during which the FSR reads 0 kg", min=0.0),
-    *(Parameter(f"sensor.acc_offset.{a}", f"acc_offset.{a}", "Real", "m/s2", f"Accelerometer offset, {a} axis")
-      for a in "xyz"),
+              "Length of a dropout, during which the FSR reads 0 kg", **_limits("fsr_dropout_duration")),
+    *(Parameter(f"sensor.acc_offset.{a}", f"acc_offset.{a}", "Real", "m/s2", f"Accelerometer offset, {a} axis",
+                **_limits("acc_offset")) for a in "xyz"),
     Parameter("sensor.acc_noise", "acc_noise", "Real", "m/s2", "Standard deviation of accelerometer white noise",
-              min=0.0),
+              **_limits("acc_noise")),
     Parameter("sensor.gyro_noise", "gyro_noise", "Real", "rad/s", "Standard deviation of gyroscope white noise",
-              min=0.0),
+              **_limits("gyro_noise")),
     Parameter("video.path", "video.path", "String", None,
               "GIF of the run written at fmi2Terminate (empty: no video)"),
     Parameter("video.fps", "video.fps", "Real", "1/s", "Video frames per second of simulated time", min=1.0,

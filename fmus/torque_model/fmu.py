@@ -2,11 +2,14 @@
 
 from ..fmu_runtime.errors import InputError, ParameterError, StepError
 from ..fmu_runtime.slave import ContractSlave
+from ..nao_description import signal_ranges as ranges
 from .core import FSR_INPUTS, IMU_INPUTS, JOINT_INPUTS, OUTPUT_NAMES, TorqueModel, start_inputs
 from .parameters import TorqueModelParameters, parameter_fields
 
-IMU_TEXT = {"acc": ("m/s2", "Torso accelerometer, specific force along the torso's {} axis"),
-            "gyro": ("rad/s", "Torso gyroscope, angular velocity about the torso's {} axis")}
+IMU_TEXT = {"acc": ("m/s2", "Torso accelerometer, specific force along the torso's {} axis (at most 16 g)"),
+            "gyro": ("rad/s", "Torso gyroscope, angular velocity about the torso's {} axis (at most 2000 deg/s)")}
+IMU_RANGE = {"acc": ranges.acc_range(), "gyro": ranges.gyro_range()}
+ZMP_TEXT = ", within +-{:g} m (beyond: the step is refused)".format(ranges.ZMP_ESTIMATE_LIMIT)
 FSR_TEXT = {"FL": "front left", "FR": "front right", "RL": "rear left", "RR": "rear right"}
 OUTPUT_TEXT = {
     "M.arm_l": ("N.m", "Left-arm d'Alembert moment about the support ankle's y axis, eq. 4.20, low-passed"),
@@ -42,22 +45,27 @@ class TorqueModelSlave(ContractSlave):
         self.values = {name: 0.0 for name in OUTPUT_NAMES}
         self.add_parameters(parameter_fields(), "parameter_values")
         for name in JOINT_INPUTS:
-            self._add_input(name, "rad", f"Measured angle of {name[2:]} (encoder)")
+            self._add_input(name, "rad", f"Measured angle of {name[2:]} (encoder), within its joint range widened "
+                            f"by {ranges.ENCODER_MARGIN} rad", ranges.encoder_range(name[2:]))
         for name in IMU_INPUTS:
             kind, axis = name.split(".")
             unit, text = IMU_TEXT[kind]
-            self._add_input(name, unit, text.format(axis))
+            self._add_input(name, unit, text.format(axis), IMU_RANGE[kind])
         for name in FSR_INPUTS:
             _, side, sensor = name.split(".")
             foot = "left" if side == "L" else "right"
-            self._add_input(name, "kg", f"FSR {FSR_TEXT[sensor]} of the {foot} foot, as NAOqi reports it (kg)")
+            self._add_input(name, "kg", f"FSR {FSR_TEXT[sensor]} of the {foot} foot, as NAOqi reports it (kg; "
+                            "25 N saturating, with offset and noise)", ranges.fsr_range())
         for name in OUTPUT_NAMES:
             unit, text = OUTPUT_TEXT[name]
-            self.add_real(name, "output", text, unit=unit, getter=lambda n=name: self.values[n])
+            zmp = name.startswith("zmp.")
+            low, high = ranges.zmp_range() if zmp else (None, None)
+            self.add_real(name, "output", text + (ZMP_TEXT if zmp else ""), unit=unit, min=low, max=high,
+                          getter=lambda n=name: self.values[n])
 
-    def _add_input(self, name: str, unit: str, description: str) -> None:
-        self.add_real(name, "input", description, unit=unit, start=self.input_values[name],
-                      getter=lambda: self.input_values[name],
+    def _add_input(self, name: str, unit: str, description: str, limits: tuple[float, float]) -> None:
+        self.add_real(name, "input", description, unit=unit, start=self.input_values[name], min=limits[0],
+                      max=limits[1], getter=lambda: self.input_values[name],
                       setter=lambda v: self.input_values.__setitem__(name, v))
 
     def build_core(self) -> TorqueModel:

@@ -1,6 +1,7 @@
 """The plant core: standing, single support, ground truth, servos, sensors, state, errors."""
 
 import math
+import re
 
 import mujoco
 import numpy as np
@@ -404,9 +405,12 @@ def test_missing_unknown_and_bad_inputs_name_themselves():
 @pytest.mark.parametrize("field, value, message", [
     ("initial_pose", "sit", "initial_pose = 'sit' is not one of"),
     ("physics_timestep", 0.003, "physics_timestep = 0.003 must divide the 0.01 s communication step"),
-    ("physics_timestep", 0.0, "physics_timestep = 0.0 must be in"),
-    ("fsr_gain_error", 1.5, "fsr_gain_error = 1.5 must be in"),
-    ("acc_noise", -1.0, "acc_noise = -1.0 must be a finite number >= 0"),
+    ("physics_timestep", 0.0, "physics_timestep = 0.0 is outside [1e-05, 0.01]"),
+    ("fsr_gain_error", 1.5, "fsr_gain_error = 1.5 is outside [0.0, 0.99]"),
+    ("acc_noise", -1.0, "acc_noise = -1.0 is outside [0.0, 9.81]"),
+    ("acc_range", 200.0, "acc_range = 200.0 is outside [0.001, 156.96]"),
+    ("fsr_offset", 1.5, "fsr_offset = 1.5 is outside [-1.0, 1.0]"),
+    ("ball_position", (0.2, math.inf), "ball_position = (0.2, inf) is outside [-10.0, 10.0]"),
     ("seed", -2, "seed = -2 must be an integer >= 0"),
     ("acc_offset", (0.0, math.nan, 0.0), "acc_offset = "),
     ("fsr_dropout_duration", 0.0, None),
@@ -415,8 +419,8 @@ def test_bad_parameters_name_themselves(field, value, message):
     kwargs = {field: value}
     if field == "fsr_dropout_duration":
         kwargs["fsr_dropout_rate"] = 1.0
-        message = "fsr_dropout_duration = 0.0 must be > 0 when fsr_dropout_rate > 0"
-    with pytest.raises(ValueError, match="parameter " + message.replace("(", r"\(").replace(".", r"\.")):
+        message = "fsr_dropout_duration = 0.0 must be > 0 when the dropout rate is > 0"
+    with pytest.raises(ValueError, match="parameter " + re.escape(message)):
         PlantConfig(**kwargs)
 
 
@@ -461,3 +465,29 @@ def test_ball_outputs():
     out = placed.outputs()
     assert (out["ball.x"], out["ball.y"]) == pytest.approx((0.4, 0.1), abs=1e-4)
     assert abs(out["ball.vx"]) < 1e-3 and abs(out["ball.vy"]) < 1e-3
+
+
+def test_violent_motions_take_the_joints_past_their_limits_by_less_than_the_encoders_allow():
+    """MuJoCo's joint limits are soft: an impact pushes a joint past its range. The encoder range the
+    plant declares (signal_ranges.ENCODER_MARGIN) must hold it: bang-bang targets between the limits
+    every 0.2 s, random targets every 50 ms, a fall (the runs of signal_ranges' figure, one seed)."""
+    from fmus.nao_description import signal_ranges as ranges
+
+    lower = np.array([robot.JOINT_LIMITS[n.split(".", 1)[1]][0] for n in INPUT_NAMES])
+    upper = np.array([robot.JOINT_LIMITS[n.split(".", 1)[1]][1] for n in INPUT_NAMES])
+    limits = np.array([robot.JOINT_LIMITS[j] for j in robot.JOINT_NAMES])
+    worst = 0.0
+    for mode in ("bang", "random", "fall"):
+        rng = np.random.default_rng(1)
+        plant = NaoPlant(PlantConfig(initial_pose="kick-ready", ball=True, physics_timestep=0.005,
+                                     encoder_resolution=0.0))
+        q_ref = plant.data.ctrl.copy()
+        for k in range(300):
+            if (mode == "bang" and k % 20 == 0) or (mode == "fall" and k == 0):
+                q_ref = np.where(rng.random(len(q_ref)) < 0.5, lower, upper)
+            elif mode == "random" and k % 5 == 0:
+                q_ref = rng.uniform(lower, upper)
+            plant.step_vector(q_ref)
+            q = plant.data.qpos[plant._q_adr]
+            worst = max(worst, float(np.max(np.maximum(limits[:, 0] - q, q - limits[:, 1]))))
+    assert 0.05 < worst < ranges.ENCODER_OVERSHOOT

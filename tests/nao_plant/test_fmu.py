@@ -331,3 +331,36 @@ def test_readme_lists_every_variable():
     readme = (Path(fmus.nao_plant.__file__).parent / "README.md").read_text()
     for name in [o.name for o in OUTPUTS if not o.name.startswith("q.")] + [p.name for p in PARAMETERS]:
         assert f"`{name}`" in readme, name
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_sensor_parameters_extremes_keep_the_outputs_in_their_declared_ranges(plant_fmu, sign):
+    """The widest sensors, offsets and noise the parameters allow: every step is accepted (a step
+    whose output left its declared range would be refused), and the readings reach into the ranges."""
+    from fmus.nao_description import signal_ranges as ranges
+    from fmus.nao_plant.core import PARAMETER_RANGES
+
+    extremes = {"sensor.acc_range": ranges.ACC_RANGE_MAX, "sensor.gyro_range": ranges.GYRO_RANGE_MAX,
+                "sensor.fsr_offset": sign * ranges.FSR_OFFSET_LIMIT, "sensor.fsr_noise": ranges.FSR_NOISE_MAX,
+                "sensor.acc_noise": PARAMETER_RANGES["acc_noise"][1], "sensor.gyro_noise": PARAMETER_RANGES["gyro_noise"][1],
+                **{f"sensor.acc_offset.{a}": sign * PARAMETER_RANGES["acc_offset"][1] for a in "xyz"},
+                "sensor.fsr_gain_error": 0.99, "sensor.encoder_resolution": 0.1, "physics.settle_time": 0.5}
+    plant = Plant(plant_fmu, "extremes", **extremes)
+    low, high = ranges.fsr_range()
+    readings = []
+    for _ in range(100):
+        plant.step(stand_vector())
+        out = plant.outputs()
+        readings += [out[f"fsr.{s}.{f}"] for s in "LR" for f in A.FSR_ORDER]
+    assert low <= min(readings) and max(readings) <= high
+    assert (max(readings) if sign > 0 else -min(readings)) > 2.0     # offset plus a few deviations of noise
+
+
+def test_the_declared_output_ranges(plant_fmu):
+    from fmus.nao_description import signal_ranges as ranges
+
+    found = {v.name: (v.min, v.max) for v in plant_fmu.description.modelVariables if v.causality == "output"}
+    assert found["q.LKneePitch"] == tuple(str(b) for b in ranges.encoder_range("LKneePitch"))
+    assert found["acc.x"] == tuple(str(b) for b in ranges.acc_range())
+    assert found["fsr.L.FL"] == tuple(str(b) for b in ranges.fsr_range())
+    assert found["truth.zmp.x"] == (None, None)

@@ -117,12 +117,14 @@ def test_disabled_gives_the_feed_forward(pid_fmu):
 
 
 @pytest.mark.parametrize("values, message", [
-    ({"K_P": -0.04}, "parameter K_P = -0.04 must be >= 0"),
-    ({"T_n": 0.0}, "parameter T_n = 0.0 s must be > 0"),
-    ({"T_n": -0.012}, "parameter T_n = -0.012 s must be > 0"),
-    ({"K_Aw": -1.5}, "parameter K_Aw = -1.5 1/s must be >= 0"),
-    ({"dead_zone_rear": 0.01, "dead_zone_front": -0.01}, "parameter dead_zone_rear = 0.01 m is ahead of"),
-    ({"full_error_rear": 0.0}, "parameter full_error_rear = 0.0 m must be > 0"),
+    # outside the declared ranges: refused when set
+    ({"K_P": -0.04}, "parameter K_P = -0.04 is outside [0.0, 100.0] 1"),
+    ({"T_n": 0.0}, "parameter T_n = 0.0 is outside [0.0001, 1000.0] s"),
+    ({"T_n": -0.012}, "parameter T_n = -0.012 is outside [0.0001, 1000.0] s"),
+    ({"K_Aw": -1.5}, "parameter K_Aw = -1.5 is outside [0.0, 100.0] 1/s"),
+    ({"dead_zone_rear": 0.01}, "parameter dead_zone_rear = 0.01 is outside [-0.5, 0.0] m"),
+    ({"full_error_rear": 0.0}, "parameter full_error_rear = 0.0 is outside [0.0001, 0.5] m"),
+    # within them but inconsistent: refused by the core at initialisation
     ({"arm_min": 1.0, "arm_max": 0.5}, "parameter arm_min = 1.0 rad must be < arm_max = 0.5 rad"),
 ])
 def test_bad_parameters_are_fmi2error_at_initialisation_naming_the_parameter(pid_fmu, values, message):
@@ -148,3 +150,15 @@ def test_state_rollback_is_exact(pid_fmu):
     again = drive(inst, [0.08, -0.03, 0.0], [True] * 3, [1.45] * 3, first_step=10)
     assert np.array_equal(first, again)
     inst.slave.freeFMUstate(saved)
+
+
+@pytest.mark.parametrize("zmp", [-1e308, 11.0, math.inf])
+def test_a_zmp_no_estimate_gives_is_refused_and_the_outputs_stay_finite(pid_fmu, zmp):
+    """Before: zmp = -1e308 was taken and the PID answered NaN ever after, with fmi2OK."""
+    inst = Instance(pid_fmu, "zmp").initialize(**PARAMETER_SETS["simulation"], enable=True)
+    assert inst.status_of(lambda: inst.set(zmp=zmp)) == FMI2_ERROR
+    assert "input zmp = " in inst.last().text
+    out = drive(inst, [0.05] * 5, [True] * 5, [1.45] * 5)
+    assert np.all(np.isfinite(out))
+    inst.set(zmp=-10.0)                                     # the edge of the range: finite too
+    assert np.all(np.isfinite(drive(inst, [-10.0] * 5, [True] * 5, [1.45] * 5, first_step=5)))

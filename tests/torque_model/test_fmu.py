@@ -151,3 +151,28 @@ def test_a_straight_support_leg_is_estimated(torque_model_fmu):
     values = inst.get(*OUTPUT_NAMES)
     assert all(math.isfinite(v) for v in values)
     assert abs(inst.get("zmp.rigid_body")[0]) < 0.2
+
+
+@pytest.mark.parametrize("name, value, phrase", [
+    ("acc.x", 1e300, "input acc.x = 1e+300 is outside [-156.96, 156.96] m/s2"),
+    ("gyro.z", -40.0, "input gyro.z = -40.0 is outside [-34.906"),
+    ("fsr.L.FL", 7.0, "input fsr.L.FL = 7.0 is outside [-3.5, 6.048"),
+    ("q.LKneePitch", 2.7, "input q.LKneePitch = 2.7 is outside [-0.592"),
+])
+def test_a_value_no_robot_gives_is_refused(torque_model_fmu, samples, name, value, phrase):
+    """Before: acc.x = 1e300 was taken, NumPy printed overflow warnings and zmp.model was 1e241 3 s later."""
+    inst = Instance(torque_model_fmu, "range").initialize()
+    assert inst.status_of(lambda: inst.set(**{name: value})) == FMI2_ERROR
+    assert phrase in inst.last().text
+    np.testing.assert_array_equal(drive(inst, samples[:3]), core_outputs(samples[:3]))
+
+
+def test_every_input_declares_the_range_its_source_gives(torque_model_fmu):
+    from fmus.nao_description import signal_ranges
+
+    ranges = {v.name: (float(v.min), float(v.max)) for v in torque_model_fmu.description.modelVariables
+              if v.causality == "input"}
+    assert len(ranges) == 38
+    assert ranges["acc.z"] == signal_ranges.acc_range() and ranges["gyro.x"] == signal_ranges.gyro_range()
+    assert ranges["fsr.R.RR"] == signal_ranges.fsr_range()
+    assert ranges["q.HeadYaw"] == signal_ranges.encoder_range("HeadYaw")
