@@ -176,3 +176,34 @@ def test_every_input_declares_the_range_its_source_gives(torque_model_fmu):
     assert ranges["acc.z"] == signal_ranges.acc_range() and ranges["gyro.x"] == signal_ranges.gyro_range()
     assert ranges["fsr.R.RR"] == signal_ranges.fsr_range()
     assert ranges["q.HeadYaw"] == signal_ranges.encoder_range("HeadYaw")
+
+
+def test_an_estimate_beyond_its_range_refuses_the_step_and_the_next_valid_step_works(torque_model_fmu):
+    """Every joint flung between the ends of its range each cycle, the accelerometer at +-16 g:
+    each input within its range, but no robot's; the thesis model's ZMP leaves +-10 m at the
+    third step. The step is refused naming the output and the time and changes nothing: the
+    next step (the joints held) gives what an instance that never saw the refused inputs gives."""
+    from fmus.nao_description import robot, signal_ranges
+
+    def flung(k):
+        values = {f"q.{j}": signal_ranges.encoder_range(j)[k % 2] for j in robot.JOINT_NAMES}
+        values.update({f"acc.{a}": signal_ranges.acc_range()[(k + i) % 2] for i, a in enumerate("xyz")})
+        return values
+
+    refused, twin = Instance(torque_model_fmu, "flung").initialize(), Instance(torque_model_fmu, "twin").initialize()
+    for k in range(2):
+        for inst in (refused, twin):
+            inst.set(**flung(k))
+            inst.slave.doStep(k * DT, DT)
+    before = refused.get(*OUTPUT_NAMES)
+    refused.set(**flung(2))
+    assert refused.status_of(lambda: refused.slave.doStep(2 * DT, DT)) == FMI2_ERROR
+    text = refused.last().text
+    assert text.startswith("torque_model 'flung': output zmp.model = ") and "at t = 0.03 s" in text
+    assert text.endswith("is outside its declared range [-10.0, 10.0] m; the step was undone")
+    assert refused.get(*OUTPUT_NAMES) == before
+    for inst in (refused, twin):
+        inst.set(**flung(1))
+        inst.slave.doStep(2 * DT, DT)
+    assert refused.get(*OUTPUT_NAMES) == twin.get(*OUTPUT_NAMES)
+    assert all(math.isfinite(v) and abs(v) < 1e3 for v in refused.get(*OUTPUT_NAMES))
