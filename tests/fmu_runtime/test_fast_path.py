@@ -13,7 +13,8 @@ import math
 import pytest
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
 
-from fmus.fmu_runtime.errors import InputError
+from fmus.fmu_runtime.errors import CallOrderError, InputError
+from fmus.fmu_runtime.fmu_state import FmuState
 from fmus.fmu_runtime.slave import ContractSlave
 
 
@@ -255,3 +256,25 @@ def test_remembered_plans_stay_bounded():
         chosen = [r for i, r in enumerate(refs) if k >> i & 1] or refs[:1]
         slave.get_real(chosen + chosen[:k % 3])
     assert len(slave._get_plans) <= 256
+
+
+def test_a_phase_that_refuses_the_call_sends_a_remembered_list_to_the_per_value_path():
+    """After fmi2Terminate a set, and before initialisation mode a get, is refused with the message
+    of the per-value path even when the list's plan is remembered (and the core built)."""
+    slave = fresh(initialized=True)
+    refs = vr(slave, "u", "free")
+    slave.set_real(refs, [1.0, 2.0])                      # plan remembered
+    assert slave.get_real(refs) == [1.0, 2.0]
+    slave.do_step(0.0, 0.01)
+    slave.terminate()
+    with pytest.raises(CallOrderError, match="fmi2SetReal is not allowed: the instance is terminated") as fast:
+        slave.set_real(refs, [3.0, 4.0])
+    with pytest.raises(CallOrderError) as slow:
+        slave._set_checked(refs, [3.0, 4.0], Real)
+    assert str(fast.value) == str(slow.value) and slave.values["u"] == 1.0
+    assert slave.get_real(refs) == [1.0, 2.0]              # final values stay readable
+    data = slave.snapshot().state_data                     # as if taken before initialisation, core built
+    slave.restore(FmuState({**data, "flags": {**data["flags"], "phase": "instantiated"}}))
+    assert slave._configured
+    with pytest.raises(CallOrderError, match="fmi2GetReal is not allowed: the instance is not initialised"):
+        slave.get_real(refs)
