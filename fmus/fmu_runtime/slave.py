@@ -606,6 +606,11 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
 
     def _configure_now(self) -> None:
         self.configure()
+        bad = self._bad_output()
+        if bad:
+            name, value, why = bad
+            raise StepError(f"{self._who()}: output {name} = {value!r} at t = {self._start_time or 0.0!r} s {why} "
+                            "(the core built from the parameters)")
         self._configured = True
 
     def _exit_initialization(self) -> None:
@@ -668,6 +673,15 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
 
     def _check_outputs(self, ticks: int) -> None:
         """Every Real output finite and within its declared [min, max] after a step of `ticks`."""
+        bad = self._bad_output()
+        if bad:
+            name, value, why = bad
+            time = self._start_time + (self._time_ticks + ticks) * self._quantum
+            raise StepError(f"{self._who()}: output {name} = {value!r} at t = {time!r} s {why}; the step was undone")
+
+    def _bad_output(self) -> tuple | None:
+        """None if every Real output is finite and within its declared range, else (name, value,
+        why) of the first that is not."""
         if self._real_outputs is None:
             self._index_real_outputs()
         values = self.output_values()
@@ -677,16 +691,14 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                 if not low <= values[i] <= high:
                     break
             else:
-                return
+                return None
         for (name, low, high), value in zip(self._real_outputs, values):
             if not low <= value <= high:
                 info = self.info[self._vr_of_output[name]]
                 unit = f" {info.unit}" if info.unit else ""
-                why = ("is not a finite number" if not math.isfinite(value)
-                       else f"is outside its declared range [{info.min}, {info.max}]{unit}")
-                time = self._start_time + (self._time_ticks + ticks) * self._quantum
-                raise StepError(f"{self._who()}: output {name} = {value!r} at t = {time!r} s {why}; "
-                                "the step was undone")
+                return name, value, ("is not a finite number" if not math.isfinite(value) else
+                                     f"is outside its declared range [{info.min}, {info.max}]{unit}")
+        return None
 
     def _index_real_outputs(self) -> None:
         outputs = [(vr, var) for vr, var in self.vars.items()

@@ -164,3 +164,33 @@ def test_add_parameters_declares_one_parameter_per_dataclass_field():
         probe.set_string([by_name["mode"].value_reference], ["c"])
     with pytest.raises(InputError, match=r"count = 10 is outside \[1, 9\]"):
         probe.set_integer([by_name["count"].value_reference], [10])
+
+
+def test_initial_outputs_are_checked_when_the_core_is_built():
+    """No output is read as non-finite even before the first step: building a core whose outputs are
+    not finite is refused (and leaves the core unbuilt), naming the output."""
+    from fmus.fmu_runtime.errors import StepError
+    from fmus.fmu_runtime.slave import ContractSlave
+
+    class Probe(ContractSlave):
+        model_identifier = "probe"
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.offset = 0.0
+            self.add_real("offset", "parameter", "y at t = 0", start=0.0, min=-1e308, max=1e308,
+                          getter=lambda: self.offset, setter=lambda v: setattr(self, "offset", v))
+            self.add_real("y", "output", "offset * 10", getter=lambda: self.core)
+
+        def configure(self):
+            self.core = self.offset * 10.0
+
+    probe = Probe(instance_name="p")
+    probe.set_real([0], [1e308])
+    probe.setup_experiment(0.5)
+    probe.enter_initialization_mode()
+    with pytest.raises(StepError, match=r"^probe 'p': output y = inf at t = 0.5 s is not a finite number \(the core"):
+        probe.get_real([1])
+    assert not probe._configured
+    probe.set_real([0], [2.0])
+    assert probe.get_real([1]) == [20.0]
