@@ -69,7 +69,7 @@ def support_leg_accelerations(leg: np.ndarray, demand: np.ndarray, measured: np.
     (`measured`) accelerations, and the constraint corrects the rest (truncated least squares)."""
     try:
         solved = np.linalg.solve(leg, demand)
-        if np.abs(solved - measured).max() <= LEG_CORRECTION_LIMIT:
+        if max(map(abs, (solved - measured).tolist())) <= LEG_CORRECTION_LIMIT:    # a list: cheaper at 6
             return solved
     except np.linalg.LinAlgError:
         pass
