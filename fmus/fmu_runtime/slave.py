@@ -606,7 +606,7 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
 
     def _configure_now(self) -> None:
         self.configure()
-        bad = self._bad_output()
+        bad = None if self.outputs_in_range() else self._bad_output()
         if bad:
             name, value, why = bad
             raise StepError(f"{self._who()}: output {name} = {value!r} at t = {self._start_time or 0.0!r} s {why} "
@@ -671,9 +671,14 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         """The Real outputs in value-reference order (what `_check_outputs` checks; override for speed)."""
         return [getter() for getter in self._real_output_getters]
 
+    def outputs_in_range(self) -> bool:
+        """True if every Real output is finite and within its declared range (the check after each
+        step; a wrapper may override it with a faster test of the same rule)."""
+        return self._bad_output() is None
+
     def _check_outputs(self, ticks: int) -> None:
         """Every Real output finite and within its declared [min, max] after a step of `ticks`."""
-        bad = self._bad_output()
+        bad = None if self.outputs_in_range() else self._bad_output()
         if bad:
             name, value, why = bad
             time = self._start_time + (self._time_ticks + ticks) * self._quantum

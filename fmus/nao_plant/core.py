@@ -240,6 +240,11 @@ class NaoPlant:
     def fallen(self) -> bool:
         return self._fallen
 
+    @property
+    def output_vector(self) -> np.ndarray:
+        """The outputs in OUTPUT_NAMES order as the core's own array (read it, do not change it)."""
+        return self._out
+
     def outputs(self) -> dict[str, Any]:
         out = dict(zip(OUTPUT_NAMES, self.values))
         out["fallen"] = bool(out["fallen"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import fields
 from pathlib import Path
 
@@ -20,6 +21,9 @@ from .variables import OUTPUTS, PARAMETERS
 
 _DEFAULTS = PlantConfig()
 _FALLEN = OUTPUT_NAMES.index("fallen")     # the one Boolean among the core's values
+# the declared ranges of the core's outputs (finite bounds: NaN and infinities fall outside)
+_OUTPUT_LOW = np.array([-sys.float_info.max if o.min is None else o.min for o in OUTPUTS])
+_OUTPUT_HIGH = np.array([sys.float_info.max if o.max is None else o.max for o in OUTPUTS])
 # PlantConfig field -> the FMI parameters that set it
 FMI_NAMES = {p.key: (p.name,) for p in PARAMETERS}
 FMI_NAMES.update(acc_offset=tuple(f"sensor.acc_offset.{a}" for a in "xyz"), ball_position=("ball.x0", "ball.y0"))
@@ -136,6 +140,10 @@ class NaoPlantSlave(ContractSlave):
     def output_values(self) -> list:
         values = self.core.values
         return values[:_FALLEN] + values[_FALLEN + 1:]
+
+    def outputs_in_range(self) -> bool:
+        out = self.core.output_vector                  # all outputs, fallen (0 or 1) among them
+        return bool(np.logical_and(out >= _OUTPUT_LOW, out <= _OUTPUT_HIGH).all())
 
     def on_terminate(self) -> None:
         if self.video is not None:

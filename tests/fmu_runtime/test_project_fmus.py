@@ -115,5 +115,7 @@ def test_a_rolled_back_step_leaves_no_trace(name):
             slave.do_step(k * DT, DT)
         assert rolled_back.output_values() == undisturbed.output_values()
         assert rolled_back.core.time == undisturbed.core.time
-        # the wrappers' fast output_values give what the output getters give
+        # the wrappers' fast output_values and outputs_in_range agree with the per-value versions
+        undisturbed._index_real_outputs()
         assert undisturbed.output_values() == [getter() for getter in undisturbed._real_output_getters]
+        assert undisturbed.outputs_in_range() and undisturbed._bad_output() is None

@@ -364,3 +364,23 @@ def test_the_declared_output_ranges(plant_fmu):
     assert found["acc.x"] == tuple(str(b) for b in ranges.acc_range())
     assert found["fsr.L.FL"] == tuple(str(b) for b in ranges.fsr_range())
     assert found["truth.zmp.x"] == (None, None)
+
+
+def test_the_fast_output_check_refuses_what_the_per_value_scan_names(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    slave = NaoPlantSlave(instance_name="scan")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    slave.do_step(0.0, 0.01)
+    out = slave.core.output_vector
+    for name, value, why in (("q.HeadYaw", 3.0, "is outside its declared range"), ("gyro.z", math.nan,
+                                                                                     "is not a finite number")):
+        saved = out.copy()
+        out[OUTPUT_NAMES.index(name)] = value
+        slave.core.values = out.tolist()
+        assert not slave.outputs_in_range()
+        assert slave._bad_output()[0] == name and slave._bad_output()[2].startswith(why)
+        out[:] = saved
+        slave.core.values = out.tolist()
+        assert slave.outputs_in_range()
