@@ -1,14 +1,20 @@
 """FMU wrapper of the kick generator: declarations and delegation only (the kick is in core.py)."""
 
+import math
+
+import numpy as np
+
 from ..fmu_runtime.errors import ParameterError
 from ..fmu_runtime.slave import ContractSlave
 from ..nao_description.robot import COMMANDED_JOINTS, JOINT_LIMITS
-from .core import KickGenerator
+from .core import CYCLE, KickGenerator
 from .leg_ik import NaoKinematics
 from .parameters import PARAMETER_SETS, KickParameters, parameter_fields
 
 
 REAL_OUTPUTS = (*(f"q_ref.{joint}" for joint in COMMANDED_JOINTS), "arm_ff", "t_lift")   # declaration order
+TARGET_LOW = np.array([JOINT_LIMITS[joint][0] for joint in COMMANDED_JOINTS])
+TARGET_HIGH = np.array([JOINT_LIMITS[joint][1] for joint in COMMANDED_JOINTS])
 
 
 class KickGeneratorSlave(ContractSlave):
@@ -25,6 +31,7 @@ class KickGeneratorSlave(ContractSlave):
         start = PARAMETER_SETS["reality"]
         self.parameters = {f.name: getattr(start, f.name) for f in parameter_fields()}
         self.values: dict = {}
+        self._rows_checked = self._rows_in_range = None     # outputs_in_range: the core checked, its answer
         self.add_parameters(parameter_fields(), "parameters")
         for joint in COMMANDED_JOINTS:
             self.add_real(f"q_ref.{joint}", "output", f"{joint} target (within its joint range)", unit="rad",
@@ -66,6 +73,17 @@ class KickGeneratorSlave(ContractSlave):
     def output_values(self) -> list:
         values = self.values
         return [values[name] for name in REAL_OUTPUTS]
+
+    def outputs_in_range(self) -> bool:
+        """The outputs are a row of the targets planned when the core was built (arm_ff one of its
+        columns) and t_lift: every row is checked once per core, a step looks the answer up."""
+        core = self.core
+        if self._rows_checked is not core:
+            targets = core.targets
+            self._rows_in_range = bool(np.logical_and(targets >= TARGET_LOW, targets <= TARGET_HIGH).all()
+                                       and math.isfinite(core.plan.lift_tick * CYCLE))
+            self._rows_checked = core
+        return self._rows_in_range
 
     def step_rollback(self, checkpoint) -> None:
         core, self.values = checkpoint

@@ -115,3 +115,30 @@ def test_an_instance_runs_after_the_first_instances_folder_is_gone(kick_fmu_path
     second = Instance(LoadedFmu.load(kick_fmu_path, tmp_path / "second"), "second").initialize()
     second.slave.doStep(0.0, CYCLE)
     assert second.get("phase", "t_lift") == [0, -1.0]
+
+
+def test_the_output_check_looks_at_every_planned_row_once():
+    """outputs_in_range checks all targets of the core once; a target outside its joint range in
+    any row (here a later one) is found, and the per-value scan names it when that row is out."""
+    import numpy as np
+
+    from fmus.fmu_runtime.errors import StepError
+    from fmus.kick_generator.fmu import KickGeneratorSlave
+
+    slave = KickGeneratorSlave(instance_name="rows")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    assert slave.outputs_in_range()
+    core = slave.core
+    core.targets = core.targets.copy()
+    core.targets[5, 0] = np.nan                     # a later row: the new core is checked anew
+    slave.core = copy_of = type(core).__new__(type(core))
+    copy_of.__dict__.update(core.__dict__)
+    assert not slave.outputs_in_range()
+    for k in range(4):                              # rows 1..4 are fine: the per-value scan lets them pass
+        slave.do_step(k * 0.01, 0.01)
+    assert slave._bad_output() is None
+    with pytest.raises(StepError, match=r"output q_ref.HeadYaw = nan at t = 0.05 s is not a finite number; the step"):
+        slave.do_step(0.04, 0.01)
+    assert slave.core.tick == 4
