@@ -90,7 +90,10 @@ def readme(fmus: list[Path], ssp: Path) -> str:
               for fmu in fmus]
     lines += ["", "## The step and the run", "",
               f"The communication step is {step:g} s and nothing else: an FMU refuses another step with an error "
-              "naming it." + (f" The whole kick is {steps} steps, to t = {stop:g} s (the SSD's stop time); "
+              "naming it. The FMUs follow FMI 2.0's call order (fmi2SetupExperiment, fmi2EnterInitializationMode, "
+              "fmi2ExitInitializationMode, then fmi2DoStep at the FMU's own time: the start time plus the steps "
+              "taken, to 1e-9 s) and refuse a call out of order; an fmi2Error changes nothing, the instance stays "
+              "usable." + (f" The whole kick is {steps} steps, to t = {stop:g} s (the SSD's stop time); "
                               "count steps rather than summing times." if steps else ""),
               "", "## Parameter sets", "",
               "Every component with parameters binds every set, the alternatives named by the set: "
