@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Callable
 
 from fmpy.fmi1 import FMICallException
 
@@ -55,6 +56,26 @@ def kick_component(resolved: ResolvedSystem) -> str | None:
     return None
 
 
+def step_until_done(slave, model, step: float, start: float = 0.0,
+                    note: Callable[[str, float], None] | None = None) -> KickSpan | None:
+    """Step an initialised kick generator instance (FMPy's FMU2Slave; `model` its Model) alone from
+    `start` until it is done; None if it is not within MAX_STEPS. `note(call, t)` before each call,
+    for the error report."""
+    note = note or (lambda what, t: None)
+    t_lift_vr, phase_vr = [model.variables["t_lift"].vr], [model.variables["phase"].vr]
+    t_lift = None
+    for k in range(MAX_STEPS):
+        t = start + k * step
+        note("reading t_lift and phase", t)
+        if t_lift is None and slave.getReal(t_lift_vr)[0] >= 0:
+            t_lift = slave.getReal(t_lift_vr)[0]
+        if slave.getInteger(phase_vr)[0] == DONE_PHASE and t_lift is not None:
+            return KickSpan(t_lift, k * step)
+        note("fmi2DoStep", t)
+        slave.doStep(t, step)
+    return None
+
+
 def span_of_system(resolved: ResolvedSystem) -> KickSpan | None:
     """The kick of this system with its bound parameter set: its kick generator FMU stepped alone.
     An FMU that refuses a call here is a UserError naming the SSD, the call and the FMU's message."""
@@ -69,7 +90,6 @@ def span_of_system(resolved: ResolvedSystem) -> KickSpan | None:
     try:
         instance = FmuInstance(name, model, log)
         slave = instance.slave
-        t_lift_vr, phase_vr = [model.variables["t_lift"].vr], [model.variables["phase"].vr]
         doing = "fmi2SetupExperiment"
         slave.setupExperiment(startTime=0.0)
         for binding in resolved.bindings[name]:
@@ -79,15 +99,14 @@ def span_of_system(resolved: ResolvedSystem) -> KickSpan | None:
         slave.enterInitializationMode()
         doing, since = "fmi2ExitInitializationMode", len(log.messages)
         slave.exitInitializationMode()
-        t_lift = None
-        for k in range(MAX_STEPS):
-            doing, time, since = "reading t_lift and phase", k * step, len(log.messages)
-            if t_lift is None and slave.getReal(t_lift_vr)[0] >= 0:
-                t_lift = slave.getReal(t_lift_vr)[0]
-            if slave.getInteger(phase_vr)[0] == DONE_PHASE and t_lift is not None:
-                return KickSpan(t_lift, k * step)
-            doing = "fmi2DoStep"
-            slave.doStep(k * step, step)
+
+        def note(what: str, t: float) -> None:
+            nonlocal doing, time, since
+            doing, time, since = what, t, len(log.messages)
+
+        span = step_until_done(slave, model, step, 0.0, note)
+        if span is not None:
+            return span
     except Exception as error:  # noqa: BLE001 - FMPy raises FMICallException, or plain Exceptions when loading
         said = log.problem_of(name, since) if isinstance(error, FMICallException) else str(error)
         failure = SimulationError(name, doing, time, said, getattr(error, "status", FMI2_FATAL))

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .resolve import ResolvedSystem
 from .results import Results
 
 WINDOW = 2.5                    # s after the leg lift (thesis 6: 2.5 s on the robot)
@@ -36,6 +37,8 @@ class EstimatorScore:
 class RunFigures:
     fallen: bool | None
     peak_truth_zmp: float | None          # m, max |truth.zmp.x| in the window
+    rms_truth_zmp: float | None           # m, RMS of truth.zmp.x in the window
+    time_outside_dead_zone: float | None  # s in the window with truth.zmp.x outside the PID's dead zone
     estimators: dict[str, EstimatorScore]
     ball_speed: float | None              # m/s, the largest
     arm_deflection: float | None          # rad, max |q.LShoulderPitch - arm_ff|
@@ -44,6 +47,18 @@ class RunFigures:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+def dead_zone_of(resolved: ResolvedSystem) -> tuple[float, float] | None:
+    """(rear, front) in m of the first component with parameters `dead_zone_rear` and
+    `dead_zone_front` (the PID's), as bound, else their start values; None without such a component."""
+    for name, model in resolved.models.items():
+        bound = {b.variable.name: b.value for b in resolved.bindings[name]}
+        values = [bound.get(v, model.variables[v].start if v in model.variables else None)
+                  for v in ("dead_zone_rear", "dead_zone_front")]
+        if None not in values:
+            return float(values[0]), float(values[1])
+    return None
 
 
 def best_lag(estimate: np.ndarray, truth: np.ndarray, step: float, shifts: range | None = None) -> float:
@@ -61,7 +76,8 @@ def best_lag(estimate: np.ndarray, truth: np.ndarray, step: float, shifts: range
     return min(candidates, key=lambda shift: (rms(shift), abs(shift))) * step
 
 
-def figures(results: Results) -> RunFigures:
+def figures(results: Results, dead_zone: tuple[float, float] | None = None) -> RunFigures:
+    """The run's figures; `dead_zone` (rear, front) in m, the PID's, for the time outside it."""
     t = results.time
     start = results.t_lift
     inside = (t >= start) & (t <= start + WINDOW + 1e-9)
@@ -78,9 +94,15 @@ def figures(results: Results) -> RunFigures:
                                               best_lag(estimate[inside], truth[inside], step))
     vx, vy = results.get("ball.vx"), results.get("ball.vy")
     arm, arm_ff = results.get("q.LShoulderPitch"), results.get("arm_ff")
+    outside = None
+    if truth is not None and dead_zone is not None:
+        window = truth[inside]
+        outside = int(np.count_nonzero((window < dead_zone[0]) | (window > dead_zone[1]))) * step
     return RunFigures(
         fallen=bool(fallen.any()) if fallen is not None else None,
         peak_truth_zmp=float(np.max(np.abs(truth[inside]))) if truth is not None else None,
+        rms_truth_zmp=float(np.sqrt(np.mean(truth[inside] ** 2))) if truth is not None else None,
+        time_outside_dead_zone=outside,
         estimators=scores,
         ball_speed=float(np.max(np.hypot(vx, vy))) if vx is not None and vy is not None else None,
         arm_deflection=float(np.max(np.abs(arm - arm_ff))) if arm is not None and arm_ff is not None else None,

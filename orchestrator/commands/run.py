@@ -18,7 +18,7 @@ from .. import interrupts, paths
 from ..errors import UserError
 from ..fmu_log import FMI2_WARNING, FmuLog
 from ..kick_timing import span_of_system
-from ..metrics import RunFigures, figures, table
+from ..metrics import RunFigures, dead_zone_of, figures, table
 from ..plots import PLOTS_DIR, RUN_PLOT_NAMES, run_plots, with_without_control
 from ..resolve import ResolvedSystem, with_overrides
 from ..recorder import units_path
@@ -57,6 +57,9 @@ def register(subparsers) -> None:
     parser.add_argument("--record", action="append", metavar="PATTERN",
                         help="record only the outputs matching this pattern, e.g. 'nao_plant.truth.*' "
                              "(repeatable; default: every output)")
+    parser.add_argument("--parameter", "-p", dest="parameters", action="append", metavar="COMPONENT.VARIABLE=VALUE",
+                        help="set a parameter or input start value after the parameter set's, e.g. "
+                             "pid_antiwindup.K_P=0.5 (repeatable)")
     parser.add_argument("--no-video", action="store_true", help="do not render the GIF")
     parser.add_argument("--no-plots", action="store_true", help="do not draw the plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar; FMU messages only from warnings up")
@@ -79,16 +82,6 @@ def _video_overrides(resolved: ResolvedSystem, folder: Path) -> dict[str, str]:
               and v.causality == "parameter"]
     return {f"{name}.{VIDEO_PARAMETER}": str(folder / (VIDEO_NAME if len(owners) == 1 else f"{name}.gif"))
             for name in owners}
-
-
-def _dead_zone(resolved: ResolvedSystem) -> tuple[float, float] | None:
-    for name, model in resolved.models.items():
-        bound = {b.variable.name: b.value for b in resolved.bindings[name]}
-        values = [bound.get(v, model.variables[v].start if v in model.variables else None)
-                  for v in ("dead_zone_rear", "dead_zone_front")]
-        if None not in values:
-            return float(values[0]), float(values[1])
-    return None
 
 
 def _stop_time(args: argparse.Namespace, resolved: ResolvedSystem) -> Fraction | None:
@@ -118,6 +111,18 @@ def output_folder(folder: Path) -> Path:
     return folder
 
 
+def parameter_overrides(args: argparse.Namespace) -> dict[str, str]:
+    """--parameter COMPONENT.VARIABLE=VALUE, in order (a later one wins); the values as written
+    (resolve.with_overrides converts each to its variable's type and names what it refuses)."""
+    overrides = {}
+    for text in getattr(args, "parameters", None) or []:
+        name, equals, value = text.partition("=")
+        if not equals or "." not in name.strip(".") or not value:
+            raise UserError(f"--parameter {text!r}: not COMPONENT.VARIABLE=VALUE")
+        overrides[name.strip()] = value.strip()
+    return overrides
+
+
 def _clear_previous(paths: list[Path]) -> None:
     """What an earlier run wrote goes before this run starts: after a failure or an interrupt the
     folder holds what this run wrote (its results.csv up to the last good step) and nothing that
@@ -143,7 +148,7 @@ def run_one(args: argparse.Namespace, set_name: str | None, folder: Path, echo) 
         videos = _video_overrides(plain, folder)
         _clear_previous(_outputs_of_one(folder, videos))
         overrides = {} if args.no_video else videos
-        resolved = with_overrides(plain, overrides)
+        resolved = with_overrides(plain, {**parameter_overrides(args), **overrides})
         stop = _stop_time(args, resolved)
         if interrupts.requested():
             raise interrupts.Interrupted(interrupts.requested(), "before the first step")
@@ -156,10 +161,11 @@ def run_one(args: argparse.Namespace, set_name: str | None, folder: Path, echo) 
                          min_status=FMI2_WARNING if args.quiet else 0)
             outcome = run_resolved(resolved, folder / CSV_NAME, stop_time=stop, order=args.order,
                                    record=args.record, log=log, progress=lambda k: bar.update(1))
-        dead_zone = _dead_zone(resolved)
+        dead_zone = dead_zone_of(resolved)
     results = read_results(outcome.csv)
-    run_figures = figures(results)
+    run_figures = figures(results, dead_zone)
     summary = {"system": outcome.system_name, "variant": args.variant, "parameter_set": outcome.parameter_set,
+               "parameters": parameter_overrides(args),
                "order": args.order, "end_time": outcome.result.end_time, "steps": outcome.result.steps_done,
                "wall_time_s": round(outcome.result.wall_time, 3),
                "init_time_s": round(outcome.result.init_time, 3),
@@ -178,6 +184,7 @@ def run_one(args: argparse.Namespace, set_name: str | None, folder: Path, echo) 
 def run(args: argparse.Namespace) -> int:
     echo = print
     _stop_time_asked(args)                       # a malformed --stop-time before anything is built
+    parameter_overrides(args)                    # and a malformed --parameter
     output_folder(args.out)
     if args.ssp is None:
         from .build import build_everything
