@@ -13,7 +13,7 @@ import threading
 from .versions import add_version_argument
 
 # sub-command modules in orchestrator/commands/, in the order `--help` lists them
-COMMANDS = ("run", "build", "validate", "plot", "host_env", "bench", "export")
+COMMANDS = ("run", "study", "build", "validate", "plot", "host_env", "bench", "export")
 # a module name with "_" is the command with "-" (host_env: `naokick host-env`)
 
 

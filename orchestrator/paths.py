@@ -31,3 +31,8 @@ RESULTS_DIR = PROJECT_ROOT / "results"
 SSP_SOURCE_DIR = _CHECKOUT / "ssp" if IN_CHECKOUT else _installed_data("ssp")
 BENCHMARKS_DIR = _CHECKOUT / "benchmarks" if IN_CHECKOUT else _installed_data("benchmarks")
 PYPROJECT = _CHECKOUT / "pyproject.toml" if IN_CHECKOUT else None
+
+# the example study files (`naokick study NAME`): package data of `studies` (studies/examples/*.toml),
+# beside orchestrator/ in a clone as in an installed wheel
+STUDY_EXAMPLES_DIR = _CHECKOUT / "studies" / "examples"
+STUDIES_RESULTS_DIR = RESULTS_DIR / "studies"

@@ -1,0 +1,268 @@
+"""One `naokick study` run: check the study file against its system, run the trials on the cluster
+(a sweep, or Optuna's tuning), write the table and the plots, re-run the best trial in full.
+
+Output folder (default results/studies/<name>/): trials.parquet and trials.csv (one row per trial),
+study.json (the study, its counts and its best trial), plots/, best/ (the best trial's `naokick run`:
+results.csv, summary.json, plots, kick.gif) and, when tuning, study.db (the Optuna storage).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+from orchestrator import interrupts
+from orchestrator.errors import UserError
+from orchestrator.resolve import with_overrides
+from orchestrator.simulation import loaded
+
+from . import engine, outputs, tuner
+from .spec import Study, best_row
+from .spaces import sweep_points
+from .trial import FAILED, TrialRequest, TrialSystem
+from .warm_master import KICK
+
+SAVE_EVERY = 10.0          # s between two writes of the table while the trials run
+
+
+@dataclass
+class Settings:
+    scheduler: str | None = None
+    workers: int | None = None
+    storage: str | None = None
+    fresh: bool = False
+    quiet: bool = False
+    no_best: bool = False
+    no_plots: bool = False
+    parallel: int | None = None
+
+
+def check_against_system(study: Study, ssp: Path) -> None:
+    """Every parameter a settable variable of its component, every value of its type, every reduction's
+    output an output of the system: one line naming the study file and the key otherwise."""
+    with loaded(ssp, study.variant, study.parameter_set) as resolved:
+        for name, space in study.spaces.items():
+            for value in space.points() if not hasattr(space, "low") else (space.low, space.high):
+                try:
+                    with_overrides(resolved, {name: value})
+                except UserError as error:
+                    raise UserError(f"{study.path}: parameters.{name}: {error}") from None
+        columns = {v.column for m in resolved.models.values() for v in m.outputs}
+        for reduction in study.reductions:
+            if reduction.output not in columns:
+                raise UserError(f"{study.path}: figures.{reduction.name}.output: {reduction.output!r} is not an "
+                                f"output of the system")
+
+
+def requests_for(study: Study, system: TrialSystem, numbered: list[tuple[int, dict]]) -> list[TrialRequest]:
+    return [TrialRequest(study.name, number, system, params, study.stop_time, study.reductions)
+            for number, params in numbered]
+
+
+def _interrupted_by(error: BaseException) -> int:
+    return error.signal_number if isinstance(error, interrupts.Interrupted) else signal.SIGINT
+
+
+# --- a sweep ------------------------------------------------------------------------------------------
+def run_sweep(study: Study, system: TrialSystem, folder: Path, settings: Settings, echo) -> list[dict]:
+    """Every grid point once; an earlier run of the same study in `folder` is resumed (its rows kept,
+    its trials not run again) unless `settings.fresh`."""
+    points = list(enumerate(sweep_points(study.spaces)))
+    parameters, figures = list(study.spaces), list(study.figure_names)
+    rows: dict[int, dict] = {}
+    record = outputs.read_record(folder)
+    if not settings.fresh and record and record.get("digest") == study.digest():
+        rows = {r["number"]: r for r in outputs.read_table(folder) if r.get("status") in ("complete", "fallen", FAILED)}
+        if rows:
+            echo(f"{study.name}: resuming, {len(rows)} of {len(points)} trials done before")
+    outputs.write_record(folder, {"study": study.name, "file": str(study.path), "digest": study.digest(),
+                                  "kind": "sweep", "trials": len(points)})
+    todo = [(n, p) for n, p in points if n not in rows]
+    progress = outputs.Progress(len(points), len(rows), study.name, settings.quiet)
+    for r in rows.values():
+        progress.failed += r["status"] == FAILED
+        progress.fallen += r["status"] == "fallen"
+    saved = time.monotonic()
+    futures = []
+    with engine.client(settings.scheduler, settings.workers) as dask_client:
+        from distributed import as_completed
+
+        try:
+            futures = [engine.submit(dask_client, r) for r in requests_for(study, system, todo)]
+            for future in as_completed(futures):
+                result = _result_of(future, study, dict(todo))
+                rows[result["number"]] = outputs.row_of(result, parameters, figures)
+                best = best_row(list(rows.values()), study.goal) if study.goal else None
+                progress.update(result["status"], _describe_best(best, study) if best else None)
+                if time.monotonic() - saved > SAVE_EVERY:
+                    outputs.write_table(list(rows.values()), folder)
+                    saved = time.monotonic()
+        except (KeyboardInterrupt, interrupts.Interrupted) as error:
+            progress.close()
+            dask_client.cancel(futures)
+            outputs.write_table(list(rows.values()), folder)
+            raise interrupts.Interrupted(_interrupted_by(error), f"{len(rows)} of {len(points)} trials done, "
+                                         f"in {folder}; run the same command again to go on") from None
+        finally:
+            progress.close()
+    outputs.write_table(list(rows.values()), folder)
+    return sorted(rows.values(), key=lambda r: r["number"])
+
+
+def _result_of(future, study: Study, parameters_of: dict[int, dict]) -> dict:
+    """The future's trial record; a trial that raised even after Dask's retries is a failed record."""
+    try:
+        return future.result()
+    except Exception as error:  # noqa: BLE001 - recorded, never the study's end
+        number = int(str(future.key).split("-trial-")[1].split("-")[0])
+        return {"study": study.name, "number": number, "parameters": parameters_of.get(number, {}),
+                "status": FAILED, "reason": f"the trial raised on its worker: {type(error).__name__}: {error}",
+                "figures": {}}
+
+
+def _describe_best(row: dict, study: Study) -> str:
+    return ", ".join(f"{f} {row[f]:.4g}" for f, _ in study.goal.objectives) + f" (#{row['number']})"
+
+
+# --- tuning ---------------------------------------------------------------------------------------------
+def run_tuning(study: Study, system: TrialSystem, folder: Path, settings: Settings, echo) -> tuple[list[dict], object]:
+    from distributed import as_completed
+    from optuna.trial import TrialState
+
+    url = tuner.storage_url(study, folder, settings.storage)
+    optuna_study = tuner.open_study(study, url, settings.fresh)
+    recovered = tuner.recover_interrupted(optuna_study)
+    if recovered:
+        echo(f"{study.name}: trials {recovered} were asked but not told when the last run stopped: told FAIL "
+             "(interrupted) and enqueued again")
+    target = study.tuning.trials
+    done = sum(tuner.counted(t) for t in optuna_study.get_trials(deepcopy=False))
+    if done:
+        echo(f"{study.name}: resuming, {done} of {target} trials done before ({url})")
+    outputs.write_record(folder, {"study": study.name, "file": str(study.path), "digest": study.digest(),
+                                  "kind": "tuning", "trials": target, "storage": url})
+    parameters, figures = list(study.spaces), list(study.figure_names)
+    progress = outputs.Progress(target, min(done, target), study.name, settings.quiet)
+    for t in optuna_study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL)):
+        record = tuner.record_of(t)
+        if record is not None:
+            progress.failed += record["status"] == FAILED
+            progress.fallen += record["status"] == "fallen"
+    in_flight: dict = {}
+    with engine.client(settings.scheduler, settings.workers) as dask_client:
+        slots = settings.parallel or engine.parallel_slots(dask_client)
+        pending = as_completed()
+
+        def launch() -> None:
+            trial, params = tuner.ask(optuna_study, study)
+            request = requests_for(study, system, [(trial.number, params)])[0]
+            future = engine.submit(dask_client, request)
+            in_flight[future] = trial
+            pending.add(future)
+
+        try:
+            while done + len(in_flight) < target and len(in_flight) < slots:
+                launch()
+            for future in pending:
+                trial = in_flight.pop(future)
+                record = _result_of(future, study, {trial.number: dict(trial.params)})
+                record["number"] = trial.number
+                tuner.tell(optuna_study, trial, record, study)
+                done += 1
+                best = _best_of_storage(optuna_study, study, parameters, figures)
+                progress.update(record["status"], _describe_best(best, study) if best else None)
+                if done + len(in_flight) < target:
+                    launch()
+        except (KeyboardInterrupt, interrupts.Interrupted) as error:
+            progress.close()
+            dask_client.cancel(list(in_flight))
+            numbers = tuner.interrupt(optuna_study, in_flight)
+            raise interrupts.Interrupted(_interrupted_by(error), f"{done} of {target} trials done; "
+                                         f"{len(numbers)} in flight enqueued again; the study is in {url}: run "
+                                         "the same command again to go on") from None
+        finally:
+            progress.close()
+    rows = rows_of_storage(optuna_study, parameters, figures)
+    outputs.write_table(rows, folder)
+    return rows, optuna_study
+
+
+def rows_of_storage(optuna_study, parameters: list[str], figures: list[str]) -> list[dict]:
+    rows = []
+    for t in optuna_study.get_trials(deepcopy=False):
+        record = tuner.record_of(t)
+        if record is not None and tuner.counted(t):
+            record = dict(record, number=t.number)
+            rows.append(outputs.row_of(record, parameters, figures))
+    return rows
+
+
+def _best_of_storage(optuna_study, study: Study, parameters, figures) -> dict | None:
+    return best_row(rows_of_storage(optuna_study, parameters, figures), study.goal)
+
+
+# --- the whole study -------------------------------------------------------------------------------------
+def run_study(study: Study, folder: Path, settings: Settings, echo) -> int:
+    from orchestrator.commands.run import output_folder
+
+    started = time.monotonic()
+    ssp = study.ssp
+    if ssp is None:
+        from orchestrator.commands.build import build_everything
+
+        ssp = build_everything(echo=echo)
+    ssp = Path(ssp).resolve()
+    check_against_system(study, ssp)
+    output_folder(folder)
+    system = TrialSystem(str(ssp), study.variant, study.parameter_set, study.order)
+    optuna_study = None
+    if study.is_tuning:
+        rows, optuna_study = run_tuning(study, system, folder, settings, echo)
+    else:
+        rows = run_sweep(study, system, folder, settings, echo)
+    wall = time.monotonic() - started
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("complete", "fallen", FAILED)}
+    best = best_row(rows, study.goal) if study.goal else None
+    record = outputs.read_record(folder) or {}
+    record.update({"counts": counts, "wall_time_s": round(wall, 1), "best": best})
+    outputs.write_record(folder, record)
+    made = []
+    if not settings.no_plots and rows:
+        from . import plots
+
+        plot_folder = folder / "plots"
+        made = (plots.tuning_plots(study, rows, optuna_study, plot_folder) if optuna_study is not None
+                else plots.sweep_plots(study, rows, plot_folder))
+    print(f"{study.name}: {len(rows)} trials ({counts['complete']} complete, {counts['fallen']} fallen, "
+          f"{counts[FAILED]} failed) in {wall:.0f} s -> {folder / 'trials.parquet'}, {folder / 'trials.csv'}")
+    for path in made:
+        print(f"  {path}")
+    if best is not None:
+        shown = ", ".join(f"{k} = {best[k]!r}" for k in study.spaces)
+        goal = ", ".join(f"{f} = {best[f]:.6g}" for f, _ in study.goal.objectives)
+        print(f"best: trial {best['number']}: {shown}: {goal}")
+        if study.best and not settings.no_best:
+            rerun_best(study, ssp, best, folder / "best", echo=print)
+    elif study.goal is not None:
+        print("best: no trial met the goal's constraints")
+    return 0
+
+
+def rerun_best(study: Study, ssp: Path, best: dict, folder: Path, echo) -> None:
+    """The best trial again, in full, by `naokick run`'s own code: results.csv, summary.json, plots, GIF."""
+    from orchestrator.commands.run import run_one
+
+    def written(value) -> str:
+        if isinstance(value, bool):
+            return "true" if value else "false"
+        return repr(value) if isinstance(value, float) else str(value)
+
+    stop = None if study.stop_time == KICK else str(Fraction(study.stop_time))
+    args = argparse.Namespace(ssp=ssp, variant=study.variant, stop_time=stop, order=study.order, out=folder,
+                              record=None, no_video=False, no_plots=False, quiet=True,
+                              parameters=[f"{name}={written(best[name])}" for name in study.spaces])
+    run_one(args, study.parameter_set, folder, echo)

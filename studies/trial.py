@@ -1,0 +1,176 @@
+"""One trial on a worker: the study's system with the trial's overrides, run by a `WarmMaster` that
+this process keeps loaded for every later trial of the same system, reduced to its figures.
+
+`run_trial(request)` never raises for the trial's own trouble: an override the FMU refuses, an FMU
+that fails, a robot that falls are a record with its status and reason. A process may serve
+several studies; it keeps one loaded system per (SSP, variant, order) and thread.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import os
+import socket
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+
+from orchestrator.errors import UserError
+from orchestrator.fmu_log import FmuLog
+from orchestrator.master import SimulationError
+from orchestrator.metrics import dead_zone_of
+from orchestrator.resolve import with_overrides
+from orchestrator.simulation import loaded, timeline_of
+
+from .figures import ArrayRecorder, Reduction, fall_time, needed_columns, of_run
+from .warm_master import KICK, WarmMaster
+
+COMPLETE, FALLEN, FAILED = "complete", "fallen", "failed"
+
+
+@dataclass(frozen=True)
+class TrialSystem:
+    """What every trial of a study shares: the loaded FMUs are kept per one of these."""
+
+    ssp: str                      # absolute path, as every worker sees it
+    variant: str | None
+    parameter_set: str | None
+    order: str = "jacobi"
+
+
+@dataclass(frozen=True)
+class TrialRequest:
+    study: str
+    number: int
+    system: TrialSystem
+    parameters: dict               # {"<component>.<variable>": value}: the trial's overrides
+    stop_time: str = KICK          # "kick", or a decimal number of seconds
+    reductions: tuple[Reduction, ...] = ()
+
+
+@dataclass
+class TrialRecord:
+    study: str
+    number: int
+    parameters: dict
+    status: str                    # complete, fallen, failed
+    reason: str                    # why it fell or failed ("" when complete)
+    figures: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0       # the trial on its worker, initialisation and stepping included
+    stepping_s: float = 0.0
+    init_s: float = 0.0
+    worker: str = ""
+    restored: int = 0              # components initialised from a saved state in this trial
+    fresh: int = 0                 # components initialised from fmi2Reset or a new instance
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class _LoadedSystem:
+    """A study system open in this process: its SSP unpacked, resolved, its FMUs in a WarmMaster."""
+
+    def __init__(self, system: TrialSystem) -> None:
+        self._stack = contextlib.ExitStack()
+        try:
+            self.base = self._stack.enter_context(loaded(Path(system.ssp), system.variant, system.parameter_set))
+            self.master = WarmMaster(self.base, system.order, FmuLog(show=None))
+            self._stack.callback(self.master.close)
+            self.dead_zone = dead_zone_of(self.base)
+        except BaseException:
+            self._stack.close()
+            raise
+        self.observed: tuple | None = None
+
+    def close(self) -> None:
+        self._stack.close()
+
+
+_LOCAL = threading.local()
+_ALL: list[dict] = []
+
+
+def _systems() -> dict:
+    if not hasattr(_LOCAL, "systems"):
+        _LOCAL.systems = {}
+        _ALL.append(_LOCAL.systems)
+    return _LOCAL.systems
+
+
+def close_all() -> None:
+    """Free every loaded system of this process (at exit, or a worker's teardown)."""
+    for systems in _ALL:
+        for system in list(systems.values()):
+            with contextlib.suppress(Exception):
+                system.close()
+        systems.clear()
+
+
+atexit.register(close_all)
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run_trial(request: TrialRequest) -> dict:
+    """The trial's record as a dict (TrialRecord.as_dict)."""
+    started = time.perf_counter()
+    record = TrialRecord(request.study, request.number, dict(request.parameters), COMPLETE, "",
+                         worker=_worker_name())
+    systems = _systems()
+    system = systems.get(request.system)
+    try:
+        if system is None:
+            system = systems[request.system] = _LoadedSystem(request.system)
+        _run(system, request, record)
+    except SimulationError as error:
+        record.status, record.reason = FAILED, str(error)
+        if system is not None and any(not i.alive for i in system.master.instances.values()):
+            system.close()                   # a fatal error: only fmi2FreeInstance is allowed; load anew next time
+            systems.pop(request.system, None)
+    except UserError as error:
+        record.status, record.reason = FAILED, str(error)
+    except Exception as error:  # noqa: BLE001 - a trial's trouble is its record, never the study's end
+        where = traceback.extract_tb(error.__traceback__)[-1]
+        record.status = FAILED
+        record.reason = f"{type(error).__name__}: {error} ({Path(where.filename).name}:{where.lineno})"
+        if system is not None:
+            system.close()
+            systems.pop(request.system, None)
+    record.wall_time_s = time.perf_counter() - started
+    return record.as_dict()
+
+
+def _run(system: _LoadedSystem, request: TrialRequest, record: TrialRecord) -> None:
+    master = system.master
+    resolved = with_overrides(system.base, request.parameters)
+    columns = needed_columns(master.outputs.variables, request.reductions)
+    if system.observed != tuple(columns):
+        master.observe(columns)
+        system.observed = tuple(columns)
+    before = (master.counts.restored, master.counts.fresh)
+    if request.stop_time == KICK:
+        master.adopt(resolved)
+        stop = master.kick_stop_time()
+    else:
+        stop = Fraction(request.stop_time)
+    steps = timeline_of(resolved.system, stop).steps
+    recorder = ArrayRecorder(master.outputs.variables, columns, steps + 1)
+    result = master.run_with(resolved, stop, recorder)
+    record.init_s, record.stepping_s = result.init_time, result.wall_time - result.init_time
+    record.restored, record.fresh = master.counts.restored - before[0], master.counts.fresh - before[1]
+    results = recorder.results(f"{request.study} trial {request.number}")
+    record.figures = of_run(results, dead_zone_of(resolved), request.reductions)
+    fell = fall_time(results)
+    if fell is not None:
+        record.status, record.reason = FALLEN, f"the robot fell at t = {fell:.2f} s"
