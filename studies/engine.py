@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import time
 import uuid
 from typing import Iterator
 
@@ -84,3 +85,39 @@ def submit(dask_client, request):
     key = f"{request.study}-trial-{request.number}-{uuid.uuid4().hex[:8]}"      # unique on a shared scheduler
     return dask_client.submit(run_trial, request, key=key, pure=False,
                               retries=RETRIES)
+
+
+POLL = 0.2         # s between two looks for a signal while waiting for trials
+
+
+def finished(futures: list, stop) -> list:
+    """The futures that are done, waiting until one is or `stop()` says so (then possibly none)."""
+    from distributed import wait
+
+    while True:
+        try:
+            done, _ = wait(futures, timeout=POLL, return_when="FIRST_COMPLETED")
+            return list(done)
+        except TimeoutError:
+            if stop():
+                return []
+
+
+def as_they_finish(futures: list, stop):
+    """Each future as it finishes (Dask's `as_completed`), looking for `stop()` in between; when it
+    says so, raises orchestrator.interrupts.Interrupted with its signal."""
+    from distributed import as_completed
+
+    from orchestrator.interrupts import Interrupted
+
+    pending = as_completed(futures)
+    while not pending.is_empty():
+        batch = pending.next_batch(block=False)
+        if batch:
+            yield from batch
+        elif stop():
+            raise Interrupted(stop())
+        else:
+            time.sleep(POLL)
+    if stop():
+        raise Interrupted(stop())

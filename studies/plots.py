@@ -152,8 +152,7 @@ def tuning_plots(study: Study, rows: list[dict], optuna_study, folder: Path) -> 
             made.append(_save(views.plot_parallel_coordinate(optuna_study, target_name=names[0]),
                               folder / "parallel_coordinate.png", plt))
         else:
-            made.append(_save(views.plot_pareto_front(optuna_study, target_names=names,
-                                                      constraints_func=_constraints if study.goal.constraints else None),
+            made.append(_save(views.plot_pareto_front(optuna_study, target_names=names),
                               folder / "pareto_front.png", plt))
             for i, name in enumerate(names):
                 made.append(_save(views.plot_parallel_coordinate(optuna_study, target=lambda t, i=i: t.values[i],
@@ -161,10 +160,6 @@ def tuning_plots(study: Study, rows: list[dict], optuna_study, folder: Path) -> 
                                   folder / f"parallel_coordinate_{name}.png", plt))
     made.append(objective_scatter(study, rows, folder / "objectives_by_parameter.png"))
     return made
-
-
-def _constraints(trial) -> list[float]:
-    return list(trial.user_attrs.get("constraints", [1.0]))
 
 
 def _save(axes, path: Path, plt) -> Path:

@@ -88,12 +88,11 @@ def run_sweep(study: Study, system: TrialSystem, folder: Path, settings: Setting
         progress.fallen += r["status"] == "fallen"
     saved = time.monotonic()
     futures = []
-    with engine.client(settings.scheduler, settings.workers) as dask_client:
-        from distributed import as_completed
-
+    # Ctrl-C and SIGTERM are noted while the trials run and acted on between two results (interrupts.py)
+    with interrupts.deferred(), engine.client(settings.scheduler, settings.workers) as dask_client:
         try:
             futures = [engine.submit(dask_client, r) for r in requests_for(study, system, todo)]
-            for future in as_completed(futures):
+            for future in engine.as_they_finish(futures, interrupts.requested):
                 result = _result_of(future, study, dict(todo))
                 rows[result["number"]] = outputs.row_of(result, parameters, figures)
                 best = best_row(list(rows.values()), study.goal) if study.goal else None
@@ -130,7 +129,6 @@ def _describe_best(row: dict, study: Study) -> str:
 
 # --- tuning ---------------------------------------------------------------------------------------------
 def run_tuning(study: Study, system: TrialSystem, folder: Path, settings: Settings, echo) -> tuple[list[dict], object]:
-    from distributed import as_completed
     from optuna.trial import TrialState
 
     url = tuner.storage_url(study, folder, settings.storage)
@@ -153,29 +151,32 @@ def run_tuning(study: Study, system: TrialSystem, folder: Path, settings: Settin
             progress.failed += record["status"] == FAILED
             progress.fallen += record["status"] == "fallen"
     in_flight: dict = {}
-    with engine.client(settings.scheduler, settings.workers) as dask_client:
+    rows = rows_of_storage(optuna_study, parameters, figures)
+    # Ctrl-C and SIGTERM are noted and acted on between two Optuna calls, never inside one (interrupts.py)
+    with interrupts.deferred(), engine.client(settings.scheduler, settings.workers) as dask_client:
         slots = settings.parallel or engine.parallel_slots(dask_client)
-        pending = as_completed()
 
         def launch() -> None:
             trial, params = tuner.ask(optuna_study, study)
             request = requests_for(study, system, [(trial.number, params)])[0]
-            future = engine.submit(dask_client, request)
-            in_flight[future] = trial
-            pending.add(future)
+            in_flight[engine.submit(dask_client, request)] = trial
 
         try:
-            while done + len(in_flight) < target and len(in_flight) < slots:
+            while done + len(in_flight) < target and len(in_flight) < slots and not interrupts.requested():
                 launch()
-            for future in pending:
-                trial = in_flight.pop(future)
-                record = _result_of(future, study, {trial.number: dict(trial.params)})
-                record["number"] = trial.number
-                tuner.tell(optuna_study, trial, record, study)
-                done += 1
-                best = _best_of_storage(optuna_study, study, parameters, figures)
-                progress.update(record["status"], _describe_best(best, study) if best else None)
-                if done + len(in_flight) < target:
+            while in_flight:
+                for future in engine.finished(list(in_flight), interrupts.requested):
+                    trial = in_flight.pop(future)
+                    record = _result_of(future, study, {trial.number: dict(trial.params)})
+                    record["number"] = trial.number
+                    tuner.tell(optuna_study, trial, record, study)
+                    done += 1
+                    rows.append(outputs.row_of(record, parameters, figures))
+                    best = best_row(rows, study.goal)
+                    progress.update(record["status"], _describe_best(best, study) if best else None)
+                if interrupts.requested():
+                    raise interrupts.Interrupted(interrupts.requested())
+                while done + len(in_flight) < target and len(in_flight) < slots:
                     launch()
         except (KeyboardInterrupt, interrupts.Interrupted) as error:
             progress.close()
@@ -199,10 +200,6 @@ def rows_of_storage(optuna_study, parameters: list[str], figures: list[str]) -> 
             record = dict(record, number=t.number)
             rows.append(outputs.row_of(record, parameters, figures))
     return rows
-
-
-def _best_of_storage(optuna_study, study: Study, parameters, figures) -> dict | None:
-    return best_row(rows_of_storage(optuna_study, parameters, figures), study.goal)
 
 
 # --- the whole study -------------------------------------------------------------------------------------

@@ -124,7 +124,9 @@ class Study:
         described = {"ssp": str(self.ssp), "variant": self.variant, "set": self.parameter_set, "order": self.order,
                      "stop": self.stop_time, "spaces": {k: repr(v) for k, v in self.spaces.items()},
                      "reductions": [asdict(r) for r in self.reductions],
-                     "goal": repr(self.goal), "tuning": repr(self.tuning)}
+                     "goal": repr(self.goal),
+                     # the number of trials is left out: raising it continues the same study
+                     "tuning": None if self.tuning is None else [self.tuning.sampler, self.tuning.seed]}
         return hashlib.sha256(json.dumps(described, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -369,17 +371,14 @@ def _dominates(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
 
 def best_row(rows: list[dict], goal: Goal) -> dict | None:
     """The best trial: among those that ran (not failed), meet every constraint and have every
-    objective, the best in the objective; with several objectives, of their Pareto front the best
-    in the first objective."""
+    objective, the best in the first objective, ties broken by the next (so with several objectives
+    a trial of the Pareto front), then by the lower number."""
     def key(row):                     # every objective as "smaller is better"
         return tuple(-row[f] if d == "maximize" else row[f] for f, d in goal.objectives)
 
     candidates = [r for r in rows if r.get("status") != "failed" and goal.feasible(r)
                   and all(_finite(r.get(f)) for f, _ in goal.objectives)]
-    if not candidates:
-        return None
-    front = [r for r in candidates if not any(_dominates(key(o), key(r)) for o in candidates)]
-    return min(front, key=lambda r: (key(r), r["number"]))
+    return min(candidates, key=lambda r: (key(r), r["number"])) if candidates else None
 
 
 def pareto_front(rows: list[dict], goal: Goal) -> list[dict]:

@@ -4,8 +4,8 @@ The Optuna study lives in an RDB storage: `sqlite:///<out>/study.db` by default,
 with `--storage` (e.g. PostgreSQL for a dashboard on another machine). `optuna-dashboard
 sqlite:///<out>/study.db` shows it live. Samplers: TPE (default; multivariate, constant liar for
 the trials in flight), CMA-ES, NSGA-II, GP, random. Constraints go through Optuna's mechanism:
-each trial's violations (<= 0: met) are its user attribute `constraints`, which the sampler's
-`constraints_func` reads.
+each trial's violation of each constraint (<= 0: met) is set with `Trial.set_constraint` before it
+is told, and the samplers (and the Pareto front's plot) read them from there.
 
 Trials in flight: as many as the cluster has worker threads. A trial's figures, status and reason
 are its user attributes; a complete trial is told its objectives, one whose FMU failed (or that
@@ -41,23 +41,17 @@ def make_sampler(study: Study):
     import optuna
 
     tuning = study.tuning
-    constraints = _constraints_func if study.goal.constraints else None
     if tuning.sampler == "tpe":
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.samplers.TPESampler(seed=tuning.seed, multivariate=True, constant_liar=True,
-                                              constraints_func=constraints)
+            return optuna.samplers.TPESampler(seed=tuning.seed, multivariate=True, constant_liar=True)
     if tuning.sampler == "cmaes":
         return optuna.samplers.CmaEsSampler(seed=tuning.seed)
     if tuning.sampler == "nsga2":
-        return optuna.samplers.NSGAIISampler(seed=tuning.seed, constraints_func=constraints)
+        return optuna.samplers.NSGAIISampler(seed=tuning.seed)
     if tuning.sampler == "gp":
-        return optuna.samplers.GPSampler(seed=tuning.seed, constraints_func=constraints)
+        return optuna.samplers.GPSampler(seed=tuning.seed)
     return optuna.samplers.RandomSampler(seed=tuning.seed)
-
-
-def _constraints_func(trial) -> list[float]:
-    return list(trial.user_attrs.get("constraints", [1.0]))
 
 
 def open_study(study: Study, url: str, fresh: bool = False):
@@ -99,7 +93,9 @@ def recover_interrupted(optuna_study) -> list[int]:
     for trial in optuna_study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         optuna_study._storage.set_trial_user_attr(trial._trial_id, INTERRUPTED, True)
         optuna_study.tell(trial.number, state=TrialState.FAIL)
-        optuna_study.enqueue_trial(trial.params, user_attrs={"rerun_of": trial.number}, skip_if_exists=False)
+        if set(trial.params) == set(trial.distributions) and trial.params:
+            optuna_study.enqueue_trial(trial.params, user_attrs={"rerun_of": trial.number}, skip_if_exists=False)
+        # else: stopped inside ask(), before it had its parameters: it never ran, there is nothing to re-run
         recovered.append(trial.number)
     return recovered
 
@@ -125,8 +121,8 @@ def tell(optuna_study, trial, record: dict, study: Study) -> None:
 
     figures = record["figures"]
     trial.set_user_attr("record", record)
-    if study.goal.constraints:
-        trial.set_user_attr("constraints", [c.violation(figures) for c in study.goal.constraints])
+    for constraint in study.goal.constraints:
+        trial.set_constraint(constraint.text, constraint.violation(figures))
     values = [figures.get(f) for f, _ in study.goal.objectives]
     if record["status"] == "failed" or not all(_finite(v) for v in values):
         optuna_study.tell(trial, state=TrialState.FAIL)
