@@ -35,7 +35,6 @@ class TorqueModelSlave(ContractSlave):
                    "ZMP from the full multibody dynamics, all from measured joint angles, IMU and FSRs.")
     bundle = ("nao_description",)
     requirements = ("numpy>=1.26,<3", "pin>=3.4,<5")
-    not_bundled = ("evaluation.py",)   # the closed-loop evaluation (plant + kick generator): not FMU code
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)

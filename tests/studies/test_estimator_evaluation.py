@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fmus.torque_model.evaluation import SET_NAMES, lag, run_closed_loop, score, scores
+from studies.estimator_evaluation import SET_NAMES, lag, run_closed_loop, score, scores
 
 DT = 0.01
 

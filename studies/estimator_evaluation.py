@@ -1,6 +1,6 @@
-"""The estimator on the closed-loop kick, scored against the plant's ground truth.
+"""The torque model's estimator on the closed-loop kick, scored against the plant's ground truth.
 
-    python -m fmus.torque_model.evaluation            # both parameter sets: table + plots
+    python -m studies.estimator_evaluation --out docs/images     # both parameter sets: tables + plots
 
 Plant core (MuJoCo, kick-ready pose, no ball) + kick generator core + this estimator's
 core, stepped at 10 ms without the PID (the plant's LShoulderPitch follows the generator's
@@ -11,9 +11,10 @@ truth.zmp.x over the whole kick (start to end of the run), over the thesis' wind
 leg lift, 2.0 s for "simulation", 2.5 s for "reality") and standing (phase 0); writes
 `evaluation_moments.png` (every moment component and their sum against the true ankle
 moment, like the thesis' Fig. 6.10) and `evaluation_zmp.png` (the four ZMP estimates
-against the truth, like Fig. 6.2) beside this file.
+against the truth, like Fig. 6.2) into --out (the torque model's README shows docs/images/).
 
-Not part of the FMU (it needs the plant and the kick generator).
+A study of three components' cores together, so it lives here, not in fmus/torque_model/
+(components import neither the orchestrator nor the studies).
 """
 
 from __future__ import annotations
@@ -25,10 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .core import INPUT_NAMES, OUTPUT_NAMES, TorqueModel
-from .parameters import TorqueModelParameters
+from fmus.kick_generator.core import KickGenerator
+from fmus.kick_generator.parameters import PARAMETER_SETS
+from fmus.nao_plant.core import NaoPlant, PlantConfig
+from fmus.torque_model.core import INPUT_NAMES, OUTPUT_NAMES, TorqueModel
+from fmus.torque_model.parameters import TorqueModelParameters
+from orchestrator import paths
+from orchestrator.metrics import best_lag
 
-HERE = Path(__file__).resolve().parent
+OUT = paths.RESULTS_DIR / "estimator_evaluation"
 ESTIMATES = ("zmp.model", "zmp.cart_table", "zmp.fsr", "zmp.rigid_body")
 MOMENTS = ("M.arm_l", "M.arm_r", "M.leg", "M.body", "M.static", "M.total")
 SET_NAMES = ("simulation", "reality")
@@ -62,10 +68,6 @@ class Recording:
 
 def run_closed_loop(set_name: str, parameters: TorqueModelParameters | None = None) -> Recording:
     """Plant + kick generator + estimator (cores), the kick of parameter set `set_name`."""
-    from ..kick_generator.core import KickGenerator
-    from ..kick_generator.parameters import PARAMETER_SETS
-    from ..nao_plant.core import NaoPlant, PlantConfig
-
     if set_name not in PARAMETER_SETS:
         raise ValueError(f"unknown kick parameter set {set_name!r}; expected one of {sorted(PARAMETER_SETS)}")
     plant = NaoPlant(PlantConfig(initial_pose="kick-ready", ball=False))
@@ -110,8 +112,6 @@ class Score:
 def lag(estimate: np.ndarray, truth: np.ndarray, dt: float) -> float:
     """The shift s (in s, a whole number of cycles in LAGS) minimising the RMS of
     estimate(t + s) - truth(t) over the overlap (the master's metric, over this range)."""
-    from orchestrator.metrics import best_lag
-
     return best_lag(estimate, truth, dt, LAGS)
 
 
@@ -237,7 +237,7 @@ def plot_zmp(recordings: list[Recording], path: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=HERE, help="folder for the PNGs (default: %(default)s)")
+    parser.add_argument("--out", type=Path, default=OUT, help="folder for the PNGs (default: %(default)s)")
     args = parser.parse_args(argv)
     recordings = [run_closed_loop(name) for name in SET_NAMES]
     for rec in recordings:
