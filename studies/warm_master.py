@@ -52,9 +52,10 @@ class WarmMaster(Master):
     """Runs one system's FMUs again and again, each run with its own bindings (`run_with`)."""
 
     def __init__(self, resolved: ResolvedSystem, order: str = "jacobi", log: FmuLog | None = None,
-                 states_per_component: int = STATES_PER_COMPONENT) -> None:
+                 states_per_component: int | None = None) -> None:
         super().__init__(resolved, order, log)
-        self.states_per_component = states_per_component
+        # 0: save nothing, every run initialises every component anew (fmi2Reset): the bench's other row
+        self.states_per_component = STATES_PER_COMPONENT if states_per_component is None else states_per_component
         self._states: dict[str, collections.OrderedDict] = {name: collections.OrderedDict() for name in self.instances}
         self._spans: collections.OrderedDict = collections.OrderedDict()
         self._used: set[str] = set()          # instances initialised at least once (fmi2Reset before the next)
@@ -103,7 +104,7 @@ class WarmMaster(Master):
             self._used.add(name)
             self._guard(name, "setting the initial inputs", t0, lambda p=port: p.write_inputs_from(self.outputs, ready))
             self._guard(name, "reading the initial outputs", t0, port.read_outputs)
-            if saved is None and self._saves[name]:
+            if saved is None and self._saves[name] and self.states_per_component:
                 self._save(name, key, t0)
             ready.add(name)
         self._settle(t0)
@@ -198,7 +199,7 @@ class WarmMaster(Master):
                 self._initialise_fresh(name, t0)
                 self._used.add(name)
                 self._ports_by_name[name].read_outputs()         # builds the core, as initialize() does
-                if self._saves[name]:
+                if self._saves[name] and self.states_per_component:
                     self._save(name, key, t0)
             slave.exitInitializationMode()
             span = step_until_done(slave, model, step, float(t0),

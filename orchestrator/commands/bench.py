@@ -28,6 +28,7 @@ from ..simulation import loaded, timeline_of
 from ..timeline import exact
 
 WORKER = paths.BENCHMARKS_DIR / "kick_runs.py"
+STUDY_WORKER = paths.BENCHMARKS_DIR / "study_trials.py"
 MARKER = "BENCH_RESULT "
 PARAMETER_SET = "reality"          # the set benchmarks/kick_runs.py runs
 TOLERANCE = 1e-9          # |final output - reference|; the rows agree exactly on this machine
@@ -64,6 +65,17 @@ ROWS = {r.name: r for r in (
 )}
 
 
+# a study's trials (benchmarks/study_trials.py): what initialising a trial costs on a worker, and the
+# throughput over workers
+STUDY_ROWS = {
+    "trial_restored": "the PID anew (fmi2Reset), plant, kick generator and torque model restored (fmi2SetFMUstate)",
+    "trial_reset": "every component anew (fmi2Reset): nothing saved",
+    "trial_kick": "the kick generator anew (its plan), the others restored",
+}
+THROUGHPUT_ROW = "throughput"
+THROUGHPUT_WORKERS = (1, 2)
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "bench", help="time the kick in every configuration: core, direct loop, our master, libcosim, ecos",
@@ -73,8 +85,10 @@ def register(subparsers) -> None:
                     "step in our master. Without --ssp it builds and uses the project's build/nao_kick.ssp.")
     parser.add_argument("--ssp", type=Path, help="the project's SSP (default: build/nao_kick.ssp, built first)")
     parser.add_argument("--runs", type=int, default=5, help="runs per row, medians taken (default: %(default)s)")
-    parser.add_argument("--rows", nargs="+", choices=list(ROWS), metavar="ROW",
-                        help=f"only these rows (default: all: {', '.join(ROWS)})")
+    parser.add_argument("--rows", nargs="+", choices=[*ROWS, *STUDY_ROWS, THROUGHPUT_ROW], metavar="ROW",
+                        help=f"only these rows (default: all: {', '.join([*ROWS, *STUDY_ROWS, THROUGHPUT_ROW])})")
+    parser.add_argument("--study-trials", type=int, default=16, metavar="N",
+                        help="trials timed per study row (default: %(default)s)")
     parser.add_argument("--stop-time", metavar="S", help="stop time in s (default: the SSD's, 5.32 s for the "
                                                          "project: the figures are for that run)")
     parser.add_argument("--cpu", type=int, help="the CPU the *_1cpu rows run on (default: the last one allowed)")
@@ -84,11 +98,11 @@ def register(subparsers) -> None:
 
 
 # --- running the worker --------------------------------------------------------------------------
-def worker(args: list[str], timeout: float = 600.0) -> dict:
-    """Run benchmarks/kick_runs.py once in a fresh process; its result line as a dict."""
-    if not WORKER.exists():
-        raise UserError(f"{WORKER} is missing: reinstall nao-kick-cosim")
-    command = [sys.executable, str(WORKER), *args]
+def worker(args: list[str], timeout: float = 600.0, script: Path = WORKER) -> dict:
+    """Run benchmarks/kick_runs.py (or `script`) once in a fresh process; its result line as a dict."""
+    if not script.exists():
+        raise UserError(f"{script} is missing: reinstall nao-kick-cosim")
+    command = [sys.executable, str(script), *args]
     shown = " ".join(shlex.quote(part) for part in command)
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout,
@@ -275,6 +289,71 @@ def measure_outside(common: list[str], cpu: int, runs: int = OUTSIDE_RUNS) -> li
     return rows
 
 
+def measure_study(rows: list[str], common: list[str], trials: int, rounds: int, reference: dict) -> dict:
+    """The study rows: each in-process row once, the throughput with 1 and 2 workers over `rounds`
+    interleaved rounds; every trial with the set's own gains checked against the reference run."""
+    results: dict = {}
+    for row in rows:
+        if row in STUDY_ROWS:
+            results[row] = worker([row, *common, "--trials", str(trials)], script=STUDY_WORKER)
+            print(f"study {row}: {statistics.median(results[row]['wall_s']):.3f} s per trial", file=sys.stderr)
+    if THROUGHPUT_ROW in rows:
+        for k in range(rounds):
+            for n in (THROUGHPUT_WORKERS if k % 2 == 0 else THROUGHPUT_WORKERS[::-1]):
+                done = worker([THROUGHPUT_ROW, *common, "--trials", str(trials), "--workers", str(n)],
+                              script=STUDY_WORKER)
+                results.setdefault(f"throughput_{n}", []).append(done)
+                print(f"study throughput, {n} worker(s), round {k + 1}/{rounds}: {done['trials_per_s']:.2f} trials/s",
+                      file=sys.stderr)
+    for name, result in results.items():
+        for one in (result if isinstance(result, list) else [result]):
+            for checked in one["checked"]:
+                for column, value in checked.items():
+                    if not abs(value - reference[column]) <= TOLERANCE:
+                        raise UserError(f"{name}: {column} = {value!r} at the end, the reference (our master) has "
+                                        f"{reference[column]!r}: not the same kick")
+    return results
+
+
+def study_text(results: dict, trials: int) -> str:
+    lines = [f"A study's trials on a worker (studies/trial.py, set reality, the PID's K_P or the kick's speed another "
+             f"each trial; median of {trials} trials after the process's first, which loads the FMUs):", "",
+             "| row | initialised anew each trial | wall per trial (s) | stepping (s) | overhead (s) | "
+             "overhead / stepping | first trial (s) |", "|---|---|---|---|---|---|---|"]
+    for row, what in STUDY_ROWS.items():
+        if row in results:
+            r = results[row]
+            wall, stepping = statistics.median(r["wall_s"]), statistics.median(r["stepping_s"])
+            over = statistics.median(w - s for w, s in zip(r["wall_s"], r["stepping_s"]))
+            lines.append(f"| {row} | {what} | {wall:.3f} | {stepping:.3f} | {over:.3f} | {over / stepping:.1%} | "
+                         f"{r['first_trial_s']:.2f} |")
+    if "throughput_1" in results and "throughput_2" in results:
+        lines += ["", "Throughput on a LocalCluster (single-threaded worker processes; timed after one trial per "
+                      "worker loaded its FMUs), median of the rounds:", "",
+                  "| workers | trials | wall (s) | trials per s | x one worker |", "|---|---|---|---|---|"]
+        one = statistics.median(r["trials_per_s"] for r in results["throughput_1"])
+        for n in THROUGHPUT_WORKERS:
+            runs = results[f"throughput_{n}"]
+            rate = statistics.median(r["trials_per_s"] for r in runs)
+            lines.append(f"| {n} | {runs[0]['trials']} | {statistics.median(r['wall_s'] for r in runs):.2f} | "
+                         f"{rate:.3f} | {rate / one:.2f} |")
+    return "\n".join(lines)
+
+
+def study_json(results: dict) -> dict:
+    out = {}
+    for row in STUDY_ROWS:
+        if row in results:
+            r = results[row]
+            out[f"study.{row}.overhead_over_stepping"] = statistics.median(
+                (w - s) / s for w, s in zip(r["wall_s"], r["stepping_s"]))
+    if "throughput_1" in results and "throughput_2" in results:
+        rates = {n: statistics.median(r["trials_per_s"] for r in results[f"throughput_{n}"]) for n in THROUGHPUT_WORKERS}
+        out["ratio.throughput_2_over_1"] = rates[2] / rates[1]
+    out["study_runs"] = results
+    return out
+
+
 def as_json(figures: dict[str, Figures], simulated: float, profile: dict | None, settings: dict) -> dict:
     out: dict = {f"rtf.{name}": f.rtf(simulated) for name, f in figures.items()}
     out.update(ratios(figures))
@@ -299,7 +378,11 @@ def run(args: argparse.Namespace) -> int:
     ssp = Path(args.ssp).resolve()
     _check_before_running(ssp, args)
     common = ["--ssp", str(ssp), *(["--stop-time", str(args.stop_time)] if args.stop_time else [])]
-    chosen = [ROWS[name] for name in (args.rows or ROWS)]
+    asked = args.rows or [*ROWS, *STUDY_ROWS, THROUGHPUT_ROW]
+    chosen = [ROWS[name] for name in asked if name in ROWS]
+    study_rows = [name for name in asked if name not in ROWS]
+    if args.study_trials < 1:
+        raise UserError("--study-trials must be at least 1")
     allowed = sorted(os.sched_getaffinity(0))
     cpu = args.cpu if args.cpu is not None else allowed[-1]
     if cpu not in allowed:
@@ -312,6 +395,8 @@ def run(args: argparse.Namespace) -> int:
             done = worker(["reference", *common, "--reference", str(csv_path), "--order", order])
             references[order] = _final_row(csv_path) | {"steps": done["steps"]}
         simulated = references["jacobi"]["time"]
+        study = measure_study(study_rows, common, args.study_trials, min(args.runs, 3), references["jacobi"]) \
+            if study_rows else {}
         figures = {r.name: Figures(r) for r in chosen}
         for k in range(args.runs):
             for i in range(len(chosen)):
@@ -326,20 +411,24 @@ def run(args: argparse.Namespace) -> int:
                 print(f"round {k + 1}/{args.runs} {row.name}: {result['init_s'] + result['stepping_s']:.3f} s",
                       file=sys.stderr)
         profile = None
-        if not args.no_profile:
+        if not args.no_profile and chosen:
             profile = worker(["profile", *common])
             profile["masters"] = measure_outside(common, cpu)
 
-    print(f"Kick run: {ssp.name}, set reality, {references['jacobi']['steps']} steps of 10 ms to "
-          f"t = {simulated} s, nothing recorded; median of {args.runs} runs, each in a fresh process, rows "
-          f"interleaved; real-time factor = simulated time / (init + stepping). Loading the FMUs is not counted.")
-    print()
-    print(table(figures, simulated))
-    print()
-    for line in ratio_lines(figures):
-        print(line)
-    print("Every run's final truth.zmp.x, q.RHipPitch and zmp.model equal our master's recorded run "
-          f"(largest difference {max(f.worst_difference for f in figures.values()):.1e}).")
+    if chosen:
+        print(f"Kick run: {ssp.name}, set reality, {references['jacobi']['steps']} steps of 10 ms to "
+              f"t = {simulated} s, nothing recorded; median of {args.runs} runs, each in a fresh process, rows "
+              f"interleaved; real-time factor = simulated time / (init + stepping). Loading the FMUs is not counted.")
+        print()
+        print(table(figures, simulated))
+        print()
+        for line in ratio_lines(figures):
+            print(line)
+        print("Every run's final truth.zmp.x, q.RHipPitch and zmp.model equal our master's recorded run "
+              f"(largest difference {max(f.worst_difference for f in figures.values()):.1e}).")
+    if study:
+        print()
+        print(study_text(study, args.study_trials))
     if profile is not None:
         print()
         print(profile_text(profile))
@@ -349,7 +438,8 @@ def run(args: argparse.Namespace) -> int:
         settings = {"ssp": str(ssp), "runs": args.runs, "parameter_set": "reality", "steps":
                     references["jacobi"]["steps"], "simulated_s": simulated, "pinned_cpu": cpu,
                     "cpus": len(allowed), "python": sys.version.split()[0]}
-        write_text_atomically(args.json, json.dumps(as_json(figures, simulated, profile, settings), indent=1) + "\n")
+        written = as_json(figures, simulated, profile, settings) | study_json(study)
+        write_text_atomically(args.json, json.dumps(written, indent=1) + "\n")
         print(f"\n{args.json}")
     return 0
 
