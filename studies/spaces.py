@@ -56,7 +56,7 @@ class Range:
         else:
             count = int(math.floor((self.high - self.low) / self.step + 1e-9)) + 1
             grid = self.low + self.step * np.arange(count)
-        values = [_round_grid(float(v)) for v in grid]
+        values = [round_grid(float(v)) for v in grid]
         return [int(round(v)) for v in values] if self.integer else values
 
     def distribution(self):
@@ -71,7 +71,7 @@ class Range:
 Space = Union[Fixed, Choice, Range]
 
 
-def _round_grid(value: float) -> float:
+def round_grid(value: float) -> float:
     """A grid point as the decimal it stands for (0.1 + 2 * 0.05 is 0.2, not 0.20000000000000004):
     parameters such as the kick's durations must be whole 10 ms cycles, and a study file's reader
     compares its values with the decimals written."""

@@ -28,7 +28,7 @@ from pathlib import Path
 from orchestrator.errors import UserError
 
 from .spec import Study
-from .spaces import distributions, fixed_values
+from .spaces import Range, distributions, fixed_values, round_grid
 
 INTERRUPTED = "interrupted"
 
@@ -135,10 +135,14 @@ def _finite(value) -> bool:
 
 
 def ask(optuna_study, study: Study):
-    """A new trial and its overrides: the sampled parameters and the fixed ones."""
+    """A new trial and its overrides: the fixed parameters and the sampled ones, a stepped range's as
+    the decimal of its grid point (Optuna's low + k * step is 0.09999999999999999 for 0.1)."""
     trial = optuna_study.ask(distributions(study.spaces))
     params = dict(fixed_values(study.spaces))
-    params.update(trial.params)
+    for name, value in trial.params.items():
+        space = study.spaces[name]
+        params[name] = round_grid(value) if isinstance(space, Range) and space.step is not None \
+            and not space.integer else value
     return trial, params
 
 
