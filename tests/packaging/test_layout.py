@@ -14,7 +14,7 @@ SETUPTOOLS = tomllib.loads((CHECKOUT / "pyproject.toml").read_text())["tool"]["s
 
 def test_every_package_of_the_tree_is_in_the_wheel_list():
     in_tree = {p.parent.relative_to(CHECKOUT).as_posix().replace("/", ".")
-               for top in ("fmus", "orchestrator") for p in (CHECKOUT / top).rglob("__init__.py")
+               for top in ("fmus", "orchestrator", "studies") for p in (CHECKOUT / top).rglob("__init__.py")
                if "__pycache__" not in p.parts}
     mapped = SETUPTOOLS["package-dir"]
     assert mapped == {"orchestrator.ssp": "ssp", "orchestrator.benchmarks": "benchmarks"}
@@ -28,3 +28,7 @@ def test_in_a_clone_everything_is_relative_to_the_clone():
     assert (paths.BENCHMARKS_DIR / "kick_runs.py").is_file() and paths.BENCHMARKS_DIR == CHECKOUT / "benchmarks"
     assert (paths.BUILD_DIR, paths.FMU_DIR, paths.RESULTS_DIR) == (CHECKOUT / "build", CHECKOUT / "build" / "fmus",
                                                                    CHECKOUT / "results")
+    assert paths.STUDY_EXAMPLES_DIR == CHECKOUT / "studies" / "examples"
+    assert sorted(p.name for p in paths.STUDY_EXAMPLES_DIR.glob("*.toml")) == \
+        ["kick_speed_sweep.toml", "kick_tuning.toml", "pid_tuning.toml", "stability_map.toml"]
+    assert "examples/*.toml" in SETUPTOOLS["package-data"]["studies"]

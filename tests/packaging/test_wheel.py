@@ -166,6 +166,7 @@ def test_the_installed_wheel_runs_the_kick_in_any_folder(distributions, checkout
     _run([naokick, "bench", "--runs", "1", "--rows", "direct", "--no-profile", "--stop-time", "0.2",
           "--json", "bench.json"], cwd=work, env=env)
     _run([venv / "bin/python", "-m", "orchestrator.ssp.generate", "--out", "regenerated"], cwd=work, env=env)
+    examples = _run([naokick, "study", "--list"], cwd=work, env=env).stdout
 
     # nothing written into the environment; everything into the folder it ran in
     assert _listing(venv) == installed
@@ -173,6 +174,14 @@ def test_the_installed_wheel_runs_the_kick_in_any_folder(distributions, checkout
                                                       "results"]
     assert (work / "results" / "plots" / "zmp_estimates.png").is_file()
     assert (work / "replotted" / "zmp_estimates.png").is_file()
+
+    # the example study files are the package's data, found by name
+    site_packages = next(venv.glob("lib/python3*/site-packages"))
+    listed = dict(line.split(None, 1) for line in examples.splitlines())
+    assert sorted(listed) == sorted(p.stem for p in (CHECKOUT / "studies" / "examples").glob("*.toml"))
+    for name, path in listed.items():
+        assert Path(path.strip()) == site_packages / "studies" / "examples" / f"{name}.toml"
+        assert Path(path.strip()).read_bytes() == (CHECKOUT / "studies" / "examples" / f"{name}.toml").read_bytes()
 
     # the same FMUs as the checkout builds: names, GUIDs, every bundled file
     for name in components():
