@@ -258,7 +258,7 @@ def rerun_best(study: Study, ssp: Path, best: dict, folder: Path, echo) -> None:
             return "true" if value else "false"
         return repr(value) if isinstance(value, float) else str(value)
 
-    stop = None if study.stop_time == KICK else str(Fraction(study.stop_time))
+    stop = None if study.stop_time == KICK else repr(float(Fraction(study.stop_time)))
     args = argparse.Namespace(ssp=ssp, variant=study.variant, stop_time=stop, order=study.order, out=folder,
                               record=None, no_video=False, no_plots=False, quiet=True,
                               parameters=[f"{name}={written(best[name])}" for name in study.spaces])

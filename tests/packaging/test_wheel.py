@@ -89,16 +89,18 @@ def test_the_sdist_builds_the_same_wheel_as_the_checkout(distributions):
 def test_the_wheel_holds_the_packages_every_file_the_builder_bundles_and_the_ssp_sources(distributions):
     """Expected from the tree by rule, not from setuptools: every .py of the packages, every file
     the FMU builder bundles (so a wheel's FMUs equal a checkout's), the shim's C source, the SSDs
-    and their sets, the bench's worker; nothing else but the metadata."""
+    and their sets, the bench's workers, the example study files; nothing else but the metadata."""
     sources = distributions["sources"]
     expected = set()
     for path in sources.rglob("*"):
         relative = path.relative_to(sources)
         top = relative.parts[0]
-        if not path.is_file() or top not in ("fmus", "orchestrator", *MAPPED):
+        if not path.is_file() or top not in ("fmus", "orchestrator", "studies", *MAPPED):
             continue
-        keep = {"fmus": BUNDLED_SUFFIXES | {".c"}, "orchestrator": {".py"}, "ssp": {".py", ".ssd", ".ssv"},
-                "benchmarks": {".py"}}[top]
+        keep = {"fmus": BUNDLED_SUFFIXES | {".c"}, "orchestrator": {".py"}, "studies": {".py"},
+                "ssp": {".py", ".ssd", ".ssv"}, "benchmarks": {".py"}}[top]
+        if top == "studies" and relative.parent.as_posix() == "studies/examples":
+            keep = {".toml"}
         if path.suffix in keep:
             expected.add(relative.as_posix().replace(top, MAPPED.get(top, top), 1))
     names = set(_members(distributions["wheel"]))
@@ -106,7 +108,8 @@ def test_the_wheel_holds_the_packages_every_file_the_builder_bundles_and_the_ssp
     assert names - metadata == expected
     assert f"nao_kick_cosim-{VERSION}.dist-info/licenses/LICENSE" in metadata
     assert {"orchestrator/ssp/SystemStructure.ssd", "orchestrator/ssp/parameters/reality/pid_antiwindup.ssv",
-            "orchestrator/benchmarks/kick_runs.py", "fmus/fmu_build/status_shim.c",
+            "orchestrator/benchmarks/kick_runs.py", "orchestrator/benchmarks/study_trials.py",
+            "studies/examples/pid_tuning.toml", "fmus/fmu_build/status_shim.c",
             "fmus/nao_description/scene_ball.xml"} <= names
 
 
