@@ -27,11 +27,15 @@ class Cluster:
         self.processes: list[subprocess.Popen] = []
         self.workers: dict[str, subprocess.Popen] = {}
         port = self.address.rsplit(":", 1)[1]
-        self._start("scheduler", [DASK, "scheduler", "--host", "127.0.0.1", "--port", port, "--no-dashboard"])
-        self._wait(0)
-        for k in range(workers):
-            self.add_worker(f"w{k + 1}")
-        self._wait(workers)
+        try:
+            self._start("scheduler", [DASK, "scheduler", "--host", "127.0.0.1", "--port", port, "--no-dashboard"])
+            self._wait(0)
+            for k in range(workers):
+                self.add_worker(f"w{k + 1}")
+            self._wait(workers)
+        except BaseException:
+            self.close()              # what started is ended, also when the cluster did not come up
+            raise
 
     def _start(self, name: str, command: list[str]) -> subprocess.Popen:
         log = (self.folder / f"{name}.log").open("w")
