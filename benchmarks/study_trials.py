@@ -105,7 +105,8 @@ def throughput(ssp: Path, trials: int, stop: str, workers: int) -> dict:
     return {"row": f"throughput_{workers}", "workers": workers, "trials": trials, "wall_s": wall,
             "loading_s": loading, "trials_per_s": trials / wall,
             "per_worker": {w: sum(r["worker"] == w for r in records) for w in {r["worker"] for r in records}},
-            "stepping_s": [r["stepping_s"] for r in records], "checked": [c for c in map(_checked, records) if c]}
+            "stepping_s": [r["stepping_s"] for r in records], "cpu_s": [r["cpu_s"] for r in records],
+            "checked": [c for c in map(_checked, records) if c]}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -69,13 +69,18 @@ def client(scheduler: str | None = None, workers: int | None = None) -> Iterator
         cluster.close()
 
 
+IN_FLIGHT_PER_THREAD = 2
+
+
 def parallel_slots(dask_client) -> int:
-    """How many trials run at once: the cluster's worker threads (at least one; waits for one worker)."""
+    """How many trials a tuner keeps in flight: two per worker thread of the cluster (waiting for one
+    worker), so that a worker that finishes has the next trial queued instead of waiting for the
+    tuner to tell and ask (in the first studies, 16-18 % of the workers' time went so)."""
     threads = sum(dask_client.nthreads().values())
     if threads == 0:
         dask_client.wait_for_workers(1, timeout=60)
         threads = sum(dask_client.nthreads().values())
-    return max(threads, 1)
+    return IN_FLIGHT_PER_THREAD * max(threads, 1)
 
 
 def submit(dask_client, request):

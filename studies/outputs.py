@@ -2,7 +2,7 @@
 
 Row columns: `number`, `status` (complete, fallen, failed), `reason`, every parameter as
 `<component>.<variable>`, every figure by name (studies/figures.py), `wall_time_s` (the trial on its
-worker), `init_s`, `stepping_s`, `restored`/`fresh` (components initialised from a saved state or
+worker), `cpu_s` (its worker process's CPU time meanwhile), `init_s`, `stepping_s`, `restored`/`fresh` (components initialised from a saved state or
 anew) and `worker` (its Dask address).
 """
 
@@ -19,7 +19,7 @@ from orchestrator.results import write_text_atomically
 
 TABLE_NAME = "trials"
 META = ("number", "status", "reason")
-TIMES = ("wall_time_s", "init_s", "stepping_s", "restored", "fresh", "worker")
+TIMES = ("wall_time_s", "cpu_s", "init_s", "stepping_s", "restored", "fresh", "worker")
 
 
 def row_of(record: dict, parameters: list[str], figures: list[str]) -> dict:

@@ -61,6 +61,7 @@ class TrialRecord:
     reason: str                    # why it fell or failed ("" when complete)
     figures: dict = field(default_factory=dict)
     wall_time_s: float = 0.0       # the trial on its worker, initialisation and stepping included
+    cpu_s: float = 0.0             # CPU time of the worker process meanwhile (time.process_time)
     stepping_s: float = 0.0
     init_s: float = 0.0
     worker: str = ""
@@ -124,7 +125,7 @@ def _worker_name() -> str:
 
 def run_trial(request: TrialRequest) -> dict:
     """The trial's record as a dict (TrialRecord.as_dict)."""
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     record = TrialRecord(request.study, request.number, dict(request.parameters), COMPLETE, "",
                          worker=_worker_name())
     systems = _systems()
@@ -148,6 +149,7 @@ def run_trial(request: TrialRequest) -> dict:
             system.close()
             systems.pop(request.system, None)
     record.wall_time_s = time.perf_counter() - started
+    record.cpu_s = time.process_time() - cpu
     return record.as_dict()
 
 

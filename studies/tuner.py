@@ -7,7 +7,7 @@ the trials in flight), CMA-ES, NSGA-II, GP, random. Constraints go through Optun
 each trial's violation of each constraint (<= 0: met) is set with `Trial.set_constraint` before it
 is told, and the samplers (and the Pareto front's plot) read them from there.
 
-Trials in flight: as many as the cluster has worker threads. A trial's figures, status and reason
+Trials in flight: two per worker thread of the cluster (engine.parallel_slots). A trial's figures, status and reason
 are its user attributes; a complete trial is told its objectives, one whose FMU failed (or that
 lacks an objective) is told FAIL.
 

@@ -329,15 +329,23 @@ def study_text(results: dict, trials: int) -> str:
                          f"{r['first_trial_s']:.2f} |")
     if "throughput_1" in results and "throughput_2" in results:
         lines += ["", "Throughput on a LocalCluster (single-threaded worker processes; timed after one trial per "
-                      "worker loaded its FMUs), median of the rounds:", "",
-                  "| workers | trials | wall (s) | trials per s | x one worker |", "|---|---|---|---|---|"]
+                      "worker loaded its FMUs), median of the rounds; the CPU time is each trial's worker process's "
+                      "(what the trials would take with a free core per worker):", "",
+                  "| workers | trials | wall (s) | trials per s | x one worker | CPU per trial (s) | "
+                  "x one worker, by CPU time |", "|---|---|---|---|---|---|---|"]
         one = statistics.median(r["trials_per_s"] for r in results["throughput_1"])
+        cpu_one = _cpu_per_trial(results["throughput_1"])
         for n in THROUGHPUT_WORKERS:
             runs = results[f"throughput_{n}"]
             rate = statistics.median(r["trials_per_s"] for r in runs)
+            cpu = _cpu_per_trial(runs)
             lines.append(f"| {n} | {runs[0]['trials']} | {statistics.median(r['wall_s'] for r in runs):.2f} | "
-                         f"{rate:.3f} | {rate / one:.2f} |")
+                         f"{rate:.3f} | {rate / one:.2f} | {cpu:.3f} | {n * cpu_one / cpu:.2f} |")
     return "\n".join(lines)
+
+
+def _cpu_per_trial(runs: list[dict]) -> float:
+    return statistics.median(c for r in runs for c in r["cpu_s"])
 
 
 def study_json(results: dict) -> dict:
@@ -350,6 +358,8 @@ def study_json(results: dict) -> dict:
     if "throughput_1" in results and "throughput_2" in results:
         rates = {n: statistics.median(r["trials_per_s"] for r in results[f"throughput_{n}"]) for n in THROUGHPUT_WORKERS}
         out["ratio.throughput_2_over_1"] = rates[2] / rates[1]
+        cpu = {n: _cpu_per_trial(results[f"throughput_{n}"]) for n in THROUGHPUT_WORKERS}
+        out["ratio.throughput_2_over_1_by_cpu_time"] = 2 * cpu[1] / cpu[2]
     out["study_runs"] = results
     return out
 
