@@ -22,6 +22,11 @@ from the parameters, and delegates `step()`. This base adds what pythonfmu lacks
 - FMU state as plain data (fmu_state.py): parameters, inputs, the core's `get_state()` and
   the wrapper's flags, under a header naming the FMU; restored transactionally, serialised
   without pickle (state_codec.py);
+- instances freed at fmi2FreeInstance: the getters and setters a wrapper passes are closures
+  over `self`, which `self.vars` keeps; `_add` rebinds them to a weak proxy of the instance
+  (`_weakly_bound`), so no instance is a reference cycle, which Python frees only at the
+  cyclic collector's next full run, long after pythonfmu dropped its one reference (the
+  plant's MuJoCo model and data, 17 MiB each, piled up: issue 11);
 - a fast path for fmi2Get/Set*: the getters and setters, types and checks of a list of value
   references are looked up once (a master passes the same list every step) and the values
   are checked in one comparison each. Anything the fast path does not accept (an unknown
@@ -38,6 +43,8 @@ import json
 import math
 import sys
 import traceback
+import types
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Optional
@@ -128,6 +135,34 @@ class VariableInfo:
     choices: Optional[tuple[str, ...]] = None
 
 
+def _weakly_bound(function, instance, proxy):
+    """`function` with `instance` replaced by `proxy` where it holds it: in a closure cell or a
+    default (a lambda or nested function), or as `__self__` (a bound method). Any other function
+    is returned as it is; tests/fmu_runtime/test_instance_release.py finds what still holds one."""
+    if isinstance(function, types.MethodType) and function.__self__ is instance:
+        return types.MethodType(function.__func__, proxy)
+    if not isinstance(function, types.FunctionType):
+        return function
+    cells = function.__closure__ or ()
+    held = [_cell_contents(cell) is instance for cell in cells]
+    defaults = function.__defaults__ or ()
+    if not any(held) and not any(value is instance for value in defaults):
+        return function
+    closure = tuple(types.CellType(proxy) if h else cell for h, cell in zip(held, cells)) or None
+    rebound = types.FunctionType(function.__code__, function.__globals__, function.__name__,
+                                 tuple(proxy if value is instance else value for value in defaults) or None,
+                                 closure)
+    rebound.__kwdefaults__, rebound.__qualname__ = function.__kwdefaults__, function.__qualname__
+    return rebound
+
+
+def _cell_contents(cell):
+    try:
+        return cell.cell_contents
+    except ValueError:            # an empty cell
+        return None
+
+
 def _status_shim_present(resources: str | None) -> bool:
     """True inside an FMU built with the status shim (see fmus/fmu_build/builder.py)."""
     if not resources:
@@ -161,6 +196,7 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         self._initialized = False    # exitInitializationMode done
         self._errors_by_log = _status_shim_present(kwargs.get("resources"))
         self._identity = build_identity(self.model_identifier, kwargs.get("resources"))   # FMU state header
+        self._proxy = weakref.proxy(self)          # what getters and setters hold instead of self (_add)
         self._raw_getters: dict[int, Callable[[], Any]] = {}     # outputs: without the configure-on-read wrapper
         self._get_plans: dict[tuple, tuple] = {}
         self._set_plans: dict[tuple, _SetPlan] = {}
@@ -229,9 +265,10 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         if causality in ("input", "parameter"):
             if start is None or setter is None:
                 raise ValueError(f"{name}: inputs and parameters need a start value and a setter")
-        raw_getter = getter
+        getter = raw_getter = _weakly_bound(getter, self, self._proxy)
+        setter = _weakly_bound(setter, self, self._proxy)
         if causality == "output":
-            getter = self._configured_getter(getter)
+            getter = _weakly_bound(self._configured_getter(getter), self, self._proxy)
         variable = kind(name, causality=_CAUSALITY[causality], description=description,
                         variability=_VARIABILITY[variability], getter=getter, setter=setter)
         if causality in ("input", "parameter"):
