@@ -15,6 +15,8 @@ Definitions, units and the physics choices are in README.md.
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -157,6 +159,23 @@ def scene_ball_position(description_dir: Path | None = None) -> tuple[float, flo
     return x, y
 
 
+def compiled_scene(path: Path) -> mujoco.MjModel:
+    """A copy of the MuJoCo model of the scene file `path`, compiled once per process.
+
+    Compiling per plant costs more than time: MuJoCo's compiler allocates and frees two 15 MiB
+    mjData of its own and builds the textures on worker threads, and those blocks landing on
+    new heap pages, instance after instance, raised the resident memory in 2 MiB steps
+    (issue 11). A copy (mj_copyModel) is the same model, bit for bit; the compiled one is
+    recompiled when an MJCF file of its folder changes."""
+    files = sorted(Path(path).parent.glob("*.xml"))
+    return copy.copy(_compile(str(path), tuple((f.name, f.stat().st_mtime_ns, f.stat().st_size) for f in files)))
+
+
+@functools.lru_cache(maxsize=2)           # the scenes "floor" and "ball" of the newest folder
+def _compile(path: str, version: tuple) -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_path(path)
+
+
 class NaoPlant:
     """The NAO in MuJoCo, stepped at 10 ms (or any multiple of the physics timestep)."""
 
@@ -164,7 +183,7 @@ class NaoPlant:
         """`description_dir`: where nao.xml and the scenes are (default: fmus/nao_description)."""
         self.config = config = config or PlantConfig()
         self.scene_path = robot.scene_path("ball" if config.ball else "floor", description_dir)
-        model = mujoco.MjModel.from_xml_path(str(self.scene_path))
+        model = compiled_scene(self.scene_path)
         model.opt.timestep = config.physics_timestep
         # a blown-up step must fail loudly, not be reset to the model's rest pose by MuJoCo
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)

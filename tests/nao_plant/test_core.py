@@ -491,3 +491,27 @@ def test_violent_motions_take_the_joints_past_their_limits_by_less_than_the_enco
             q = plant.data.qpos[plant._q_adr]
             worst = max(worst, float(np.max(np.maximum(limits[:, 0] - q, q - limits[:, 1]))))
     assert 0.05 < worst < ranges.ENCODER_OVERSHOOT
+
+
+def test_each_plant_gets_its_own_copy_of_the_scene_compiled_once(tmp_path):
+    import os
+    import shutil
+
+    description = tmp_path / "nao_description"
+    shutil.copytree(robot.HERE, description, ignore=shutil.ignore_patterns("__pycache__"))
+    fresh = mujoco.MjModel.from_xml_path(str(description / "scene.xml"))      # PlantConfig().ball is False
+    first = NaoPlant(PlantConfig(physics_timestep=0.001), description)
+    second = NaoPlant(PlantConfig(), description)
+    assert first.model is not second.model
+    assert (first.model.opt.timestep, second.model.opt.timestep) == (0.001, PlantConfig().physics_timestep)
+    for name in ("body_mass", "body_pos", "geom_size", "geom_friction", "jnt_range", "actuator_gainprm", "key_qpos"):
+        np.testing.assert_array_equal(getattr(second.model, name), getattr(fresh, name), err_msg=name)
+    # an edited MJCF of the folder is compiled anew: here the floor's friction in scene.xml
+    scene = description / "scene.xml"
+    text = scene.read_text()
+    assert text.count('friction="1.0 0.005 0.0001"') == 1
+    scene.write_text(text.replace('friction="1.0 0.005 0.0001"', 'friction="0.3 0.005 0.0001"'))
+    os.utime(scene, ns=(scene.stat().st_atime_ns, scene.stat().st_mtime_ns + 10**9))
+    edited = NaoPlant(PlantConfig(), description)
+    assert edited.model.geom_friction[edited.model.geom("floor").id][0] == 0.3
+    assert second.model.geom_friction[second.model.geom("floor").id][0] == fresh.geom_friction[fresh.geom("floor").id][0]
