@@ -62,10 +62,15 @@ BUNDLED_SUFFIXES = {".py", ".xml", ".md", ".json", ".csv", ".txt"}
 # pythonfmu's findClass runs the slave module's text again at every fmi2Instantiate and
 # then releases a reference to the module's dict that it never took. A module that only
 # re-exports a class holds no other reference to its dict, which is freed after the first
-# instance ("module has no attribute ..." for the second). Each run of this line adds the
-# one reference that findClass will drop.
+# instance ("module has no attribute ..." for the second). Each run of the first line adds
+# the one reference that findClass will drop. Before findClass, pythonfmu has put the FMU's
+# resources folder in front of sys.path, again at every fmi2Instantiate: the last two lines
+# remove the repeat, so that sys.path does not grow by one entry per instance.
 SLAVE_MODULE_GUARD = ('globals().setdefault("_pythonfmu_dict_references", []).append(globals())'
-                      "  # see fmus/fmu_build/builder.py\n")
+                      "  # see fmus/fmu_build/builder.py\n"
+                      "import sys as _sys  # noqa: E402\n"
+                      "if _sys.path[0] in _sys.path[1:]:\n"
+                      "    del _sys.path[0]\n")
 
 
 class BuildError(RuntimeError):

@@ -3,6 +3,7 @@
 import json
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy.validation import validate_fmu
@@ -77,6 +78,18 @@ def test_two_builds_of_one_fmu_keep_their_own_code_in_one_process(tmp_path, monk
     for inst in instances:
         inst.slave.doStep(0.0, 0.01)
     assert [inst.get("variant")[0] for inst in instances] == [1.0, 2.0]
+
+
+def test_instances_of_one_fmu_leave_its_folder_on_sys_path_once(echo_fmu, tmp_path):
+    """pythonfmu puts the resources folder in front of sys.path at every fmi2Instantiate; the slave module
+    drops the repeat, so a host that instantiates an FMU a thousand times does not get a thousand entries."""
+    fmu = LoadedFmu.load(echo_fmu, tmp_path / "unzipped")
+    resources = str(Path(fmu.directory) / "resources")
+    for k in range(4):
+        instance = Instance(fmu, f"again{k}").initialize()
+        instance.slave.doStep(0.0, 0.01)
+        instance.slave.freeInstance()
+    assert sys.path.count(resources) == 1
 
 
 def test_unknown_component_is_a_clear_error(tmp_path):
