@@ -1,12 +1,13 @@
 """Instantiate/free cycles of one FMU through FMPy, in a process of its own (test helper).
 
-    python -m tests.fmi_cycles rss FMU --cycles 1000 --at 200 1000   # {"200": MiB, "1000": MiB}
+    python -m tests.fmi_cycles rss FMU --cycles 1000 --at 200 1000   # {"200": MiB, "1000": MiB, "lowest": ..}
     python -m tests.fmi_cycles release FMU                            # {"after_reset": 1, "after_free": 0}
 
 `rss`: each cycle instantiates, sets up, enters and exits initialisation, takes `--steps`
 steps, terminates and frees, as a host running many simulations in one process does; the
-process's resident memory (VmRSS) is printed at the cycles named. Nothing else runs in the
-process, so its figures are the FMU's and pythonfmu's.
+process's resident memory (VmRSS) is printed at the cycles named, with its lowest and highest
+after any cycle between them. Nothing else runs in the process, so its figures are the FMU's,
+pythonfmu's and FMPy's.
 
 `release`: with Python's cyclic garbage collector off, how many Python instances of the FMU
 are alive after fmi2Reset (pythonfmu replaces the instance) and after fmi2FreeInstance: an
@@ -42,12 +43,18 @@ def one_cycle(fmu: LoadedFmu, steps: int, step_size: float) -> None:
 
 
 def rss_over_cycles(fmu: LoadedFmu, cycles: int, at: list[int], steps: int, step_size: float) -> dict[str, float]:
+    """VmRSS (MiB) after the cycles in `at`, and the lowest and highest after any cycle from the first
+    of them to the last: a sawtooth (freed instances piling up until a collection) shows there."""
     figures = {}
+    window = []
     for cycle in range(1, cycles + 1):
         one_cycle(fmu, steps, step_size)
+        rss = resident_mib()
         if cycle in at:
-            figures[str(cycle)] = resident_mib()
-    return figures
+            figures[str(cycle)] = rss
+        if min(at) <= cycle <= max(at):
+            window.append(rss)
+    return {**figures, "lowest": min(window), "highest": max(window)}
 
 
 def live_instances(fmu: LoadedFmu) -> int:
