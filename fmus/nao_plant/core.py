@@ -4,11 +4,12 @@ Plain Python on MuJoCo, no FMI (the wrapper is `fmu.py`). Core protocol (CONTRIB
 
     plant = NaoPlant(PlantConfig(initial_pose="kick-ready", ball=True, seed=0))
     plant.outputs()                      # {contract output name: value}
-    plant.step({"q_ref.HeadYaw": 0.0, ...})   # all 23 q_ref.<Joint>; advances 10 ms
+    plant.step({"q_ref.HeadYaw": 0.0, ...})   # all 23 q_ref.<Joint> (push.force.x|y: 0 N if absent); 10 ms
     plant.time, plant.model, plant.data
 
-`step_vector(q_ref, duration)` is the array fast path that `step()` and the FMU use:
-q_ref in `INPUT_NAMES` order, duration a multiple of the physics timestep. After each
+`step_vector(q_ref, duration, push)` is the array fast path that `step()` and the FMU use:
+q_ref in `INPUT_NAMES` order, duration a multiple of the physics timestep, push the
+external force (x, y) in N on the torso's CoM. After each
 communication step `values` (a list in `OUTPUT_NAMES` order) holds the outputs.
 Definitions, units and the physics choices are in README.md.
 """
@@ -60,6 +61,12 @@ PARAMETER_RANGES: dict[str, tuple[float, float]] = {
 }
 
 INPUT_NAMES: tuple[str, ...] = tuple(f"q_ref.{j}" for j in robot.COMMANDED_JOINTS)
+# An external push, world frame, at the torso's CoM (MuJoCo's xfrc_applied): 0 unless connected.
+PUSH_NAMES: tuple[str, ...] = ("push.force.x", "push.force.y")
+# N, each axis: four times the robot's weight (5.08 kg), 2 N.s within one 10 ms step, more than
+# any push the robot survives here (README.md)
+PUSH_FORCE_LIMIT = 200.0
+NO_PUSH = (0.0, 0.0)
 OUTPUT_NAMES: tuple[str, ...] = (
     *(f"q.{j}" for j in robot.JOINT_NAMES),
     "acc.x", "acc.y", "acc.z", "gyro.x", "gyro.y", "gyro.z",
@@ -270,17 +277,20 @@ class NaoPlant:
         return out
 
     def step(self, inputs: Mapping[str, float]) -> None:
-        """Consume all 23 q_ref.<Joint> (rad) and advance 10 ms."""
+        """Consume all 23 q_ref.<Joint> (rad) and push.force.x|y (N, 0 if absent); advance 10 ms."""
         missing = [n for n in INPUT_NAMES if n not in inputs]
-        unknown = sorted(set(inputs) - set(INPUT_NAMES))
+        unknown = sorted(set(inputs) - set(INPUT_NAMES) - set(PUSH_NAMES))
         if missing or unknown:
             raise ValueError("nao_plant: " + "; ".join(
                 ([f"missing inputs {missing}"] if missing else [])
                 + ([f"unknown inputs {unknown}"] if unknown else [])))
-        self.step_vector(np.fromiter((inputs[n] for n in INPUT_NAMES), float, len(INPUT_NAMES)))
+        self.step_vector(np.fromiter((inputs[n] for n in INPUT_NAMES), float, len(INPUT_NAMES)),
+                         push=tuple(inputs.get(n, 0.0) for n in PUSH_NAMES))
 
-    def step_vector(self, q_ref: Sequence[float] | np.ndarray, duration: float = STEP) -> None:
-        """Advance `duration` s (a whole number of physics steps) towards q_ref (INPUT_NAMES order)."""
+    def step_vector(self, q_ref: Sequence[float] | np.ndarray, duration: float = STEP,
+                    push: Sequence[float] = NO_PUSH) -> None:
+        """Advance `duration` s (a whole number of physics steps) towards q_ref (INPUT_NAMES order),
+        pushed by the force `push` = (x, y) N, world frame, at the torso's CoM."""
         if self._failure:
             raise PhysicsError(self._failure + "; restore a saved state or start a new plant")
         q_ref = np.asarray(q_ref, dtype=float)
@@ -293,11 +303,16 @@ class NaoPlant:
                 + ("is not a finite number" if not math.isfinite(q_ref[i]) else
                    f"is outside the joint range [{self._lower[i]!r}, {self._upper[i]!r}] rad")
                 for i in np.flatnonzero(bad)))
+        for name, force in zip(PUSH_NAMES, push):
+            if not (isinstance(force, (int, float, np.floating)) and abs(force) <= PUSH_FORCE_LIMIT):
+                raise ValueError(f"nao_plant: input {name} = {force!r} is not a force within "
+                                 f"[{-PUSH_FORCE_LIMIT!r}, {PUSH_FORCE_LIMIT!r}] N")
         ticks = duration * self._ticks_per_second
         if not (math.isfinite(ticks) and round(ticks) >= 1 and abs(ticks - round(ticks)) < 1e-6):
             raise ValueError(f"nao_plant: duration {duration!r} s is not a whole multiple of the "
                              f"physics timestep {self.config.physics_timestep} s")
         ticks = round(ticks)
+        self.data.xfrc_applied[self._torso, :2] = push      # held over the step (zero-order hold)
         self._physics(q_ref, ticks)
         self._ticks += ticks
         self._sample(ticks)

@@ -13,11 +13,11 @@ from ..fmu_runtime.errors import FmuError, ParameterError, StepError
 from ..fmu_runtime.slave import ContractSlave
 from ..fmu_runtime.state_fields import StateReader
 from ..nao_description import robot
-from .core import (INPUT_NAMES, OUTPUT_NAMES, STEP, NaoPlant, PhysicsError, PlantConfig, PlantParameterError,
-                   scene_ball_position)
+from .core import (INPUT_NAMES, OUTPUT_NAMES, PUSH_FORCE_LIMIT, STEP, NaoPlant, PhysicsError, PlantConfig,
+                   PlantParameterError, scene_ball_position)
 # imported here, not when first needed: the package's path may be gone by then (_description_dir)
 from .rendering import VideoRecorder
-from .variables import OUTPUTS, PARAMETERS
+from .variables import OUTPUTS, PARAMETERS, PUSH_INPUTS
 
 _DEFAULTS = PlantConfig()
 _FALLEN = OUTPUT_NAMES.index("fallen")     # the one Boolean among the core's values
@@ -49,6 +49,10 @@ class NaoPlantSlave(ContractSlave):
                           unit="rad", start=float(self.q_ref[i]), min=lower, max=upper,
                           getter=lambda i=i: float(self.q_ref[i]),
                           setter=lambda v, i=i: self.q_ref.__setitem__(i, v))
+        self.push = np.zeros(len(PUSH_INPUTS))
+        for i, (name, text) in enumerate(PUSH_INPUTS):
+            self.add_real(name, "input", text, unit="N", start=0.0, min=-PUSH_FORCE_LIMIT, max=PUSH_FORCE_LIMIT,
+                          getter=lambda i=i: float(self.push[i]), setter=lambda v, i=i: self.push.__setitem__(i, v))
 
         ball_x, ball_y = scene_ball_position(self._description_dir())
         starts = {f.name: getattr(_DEFAULTS, f.name) for f in fields(PlantConfig)}
@@ -112,7 +116,7 @@ class NaoPlantSlave(ContractSlave):
     def step(self, current_time: float, step_size: float) -> None:
         was_fallen = self.core.fallen
         try:
-            self.core.step_vector(self.q_ref, step_size)
+            self.core.step_vector(self.q_ref, step_size, self.push)
         except PhysicsError as error:
             raise StepError(self.core_message(error)) from None
         if self.core.fallen and not was_fallen:
@@ -174,10 +178,12 @@ class NaoPlantSlave(ContractSlave):
 
     # -- FMU state: the core's (the full MuJoCo state, noise, latches) and the video's length -----
     def state_inputs(self) -> dict:
-        return dict(zip(INPUT_NAMES, self.q_ref.tolist()))
+        return {**dict(zip(INPUT_NAMES, self.q_ref.tolist())),
+                **{name: float(v) for (name, _), v in zip(PUSH_INPUTS, self.push)}}
 
     def set_state_inputs(self, values: dict) -> None:
         self.q_ref[:] = [values[name] for name in INPUT_NAMES]
+        self.push[:] = [values[name] for name, _ in PUSH_INPUTS]
 
     def wrapper_state(self) -> dict:
         return {"video_frames": self.video.frame_count if self.video is not None else 0}

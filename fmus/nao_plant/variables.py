@@ -1,4 +1,4 @@
-"""The plant's variable table: output units and descriptions, FMU parameters (README.md lists both)."""
+"""The plant's variable table: the push inputs, output units and descriptions, FMU parameters (README.md)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from ..nao_description import aldebaran as A
 from ..nao_description import robot
 from ..nao_description import signal_ranges as ranges
 from ..nao_description.poses import KEYFRAMES
-from .core import PARAMETER_RANGES
+from .core import PARAMETER_RANGES, PUSH_FORCE_LIMIT
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,11 @@ class Parameter:
     max: float | None = None
     choices: tuple[str, ...] | None = None
 
+
+# the inputs beside q_ref.<Joint>: (name, description), unit N, start 0, within +-PUSH_FORCE_LIMIT
+PUSH_INPUTS: tuple[tuple[str, str], ...] = tuple(
+    (f"push.force.{a}", f"External push {a}, world frame, at the torso's centre of mass (0: none), "
+                        f"within +-{PUSH_FORCE_LIMIT:g} N") for a in "xy")
 
 _SENSOR_NAMES = {"FL": "front left", "FR": "front right", "RL": "rear left", "RR": "rear right"}
 
