@@ -30,6 +30,7 @@ PARAMETERS = {
     "torque_model": {"tau_body": 0.7, "rigid_body_base": "imu"},
     "pid_antiwindup": {"K_P": 0.2, "T_n": 0.05, "T_v": 0.008},
     "arm_passthrough": {},
+    "push_source": {"start_time": 0.1, "duration": 0.05, "force_x": 12.0, "force_y": -3.0},
 }
 STEPS_BEFORE = {"kick_generator": 195}     # into the kick; the others from their start
 STEPS_DEFAULT = 25
