@@ -1,0 +1,198 @@
+"""`BalanceController`: capture-point balance for the kick on the support foot (core protocol, no FMI).
+
+    ctrl = BalanceController(PARAMETER_SETS["simulation"], q_ff=kick_ready_targets)
+    ctrl.step({"q_ff.LAnklePitch": ..., "phase": 2, "fsr.L.FL": ..., "com.x": ..., ...})
+    ctrl.outputs()      # {"q_ref.LAnklePitch": rad, ..., "capture_point.x": m, "cop.x": m, ...}
+
+Every 10 ms, from what a NAO measures (its left FSRs, its right FSRs for the contact, the kinematic
+CoM of the torque model) and the kick generator's targets and phase:
+
+1. the CoP of the left foot from its four FSRs (sum F_i r_i / sum F_i; in single support it is the
+   ZMP), and single support: phases 2-4 (wind-up, kick, recover) with the right foot unloaded;
+2. the CoM state (x, x') from a Kalman filter on the LIPM (design.py), driven by the measured CoP
+   and corrected by the kinematic CoM; the capture point xi = x + x'/omega;
+3. in single support, the support ankle's pitch target moves by an offset a:
+   - while xi is inside its safe band (the robot can be caught with the CoP inside the foot), the
+     ankle yields when the CoP passes a soft limit: a' = -admittance_gain (p - clip(p)) - a / T.
+     This caps the kick's CoP peaks: the reaction of the kicking leg is absorbed by a small
+     forward lean instead of tipping the foot about its toe;
+   - while xi is outside the band (a push), the LQR of design.py drives the CoP to the edge
+     the capture point runs to: a' = -K (xi - clip(xi), a);
+   laterally the ankle roll yields the same way to the CoP's y soft limits; the support hip pitch
+   and both shoulder pitches add hip_gain and arm_gain times the capture point beyond its band;
+4. every offset returns to 0 with time constant T outside single support; targets stay within
+   the joint limits.
+Outputs change in the step only: the targets of the step from t_k come from the inputs at t_(k-1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..fmu_runtime.state_fields import StateReader, plain
+from ..nao_description import aldebaran, robot
+from .design import Gains, design
+from .parameters import LEG_PITCH_STIFFNESS, MASS, STEP, BalanceParameters
+
+SUPPORT_LEG = ("LHipRoll", "LHipPitch", "LAnklePitch", "LAnkleRoll")
+ARMS = ("LShoulderPitch", "LShoulderRoll", "RShoulderPitch", "RShoulderRoll")
+CONTROLLED = SUPPORT_LEG + ARMS
+FSR = tuple(f"fsr.{side}.{sensor}" for side in "LR" for sensor in aldebaran.FSR_ORDER)
+SINGLE_SUPPORT_PHASES = (2, 3, 4)
+MIN_LEFT_LOAD = 1.0                  # kg on the left FSRs for a CoP (the robot weighs 5.08)
+INPUTS = (*(f"q_ff.{j}" for j in CONTROLLED), "phase", *FSR, "com.x")
+OUTPUTS = (*(f"q_ref.{j}" for j in CONTROLLED), "capture_point.x", "cop.x", "cop.y", "single_support")
+_LEFT = [aldebaran.FSR_POSITIONS["L"][s] for s in aldebaran.FSR_ORDER]
+COP_PER_RAD = LEG_PITCH_STIFFNESS / (MASS * aldebaran.G)   # m of CoP per rad of ankle target offset
+
+
+def left_cop(fsr: Mapping[str, float]) -> tuple[float, float, float]:
+    """(x, y, load in kg) of the left foot's FSRs; (0, 0, load) below MIN_LEFT_LOAD."""
+    kg = [fsr[f"fsr.L.{s}"] for s in aldebaran.FSR_ORDER]
+    load = sum(kg)
+    if load < MIN_LEFT_LOAD:
+        return 0.0, 0.0, load
+    return (sum(k * x for k, (x, _) in zip(kg, _LEFT)) / load, sum(k * y for k, (_, y) in zip(kg, _LEFT)) / load,
+            load)
+
+
+def _clip(value: float, low: float, high: float) -> float:
+    return min(max(value, low), high)
+
+
+class BalanceController:
+    """The core; `q_ff` are the feed-forward targets the outputs show before the first step."""
+
+    def __init__(self, parameters: BalanceParameters | None = None, q_ff: Mapping[str, float] | None = None) -> None:
+        parameters = BalanceParameters() if parameters is None else parameters
+        if not isinstance(parameters, BalanceParameters):
+            raise ValueError(f"balance_controller: parameters = {parameters!r} is not a BalanceParameters")
+        self.parameters = p = parameters
+        self.gains: Gains = design(p.com_height, STEP, COP_PER_RAD, p.process_noise, p.measurement_noise,
+                                   p.weight_capture, p.weight_offset, p.weight_rate)
+        self._limits = {j: robot.JOINT_LIMITS[j] for j in CONTROLLED}
+        start = {j: (q_ff or {}).get(f"q_ff.{j}", robot.keyframe_pose("kick-ready")[j]) for j in CONTROLLED}
+        for j, value in start.items():
+            self._check_target(f"q_ff.{j}", value)
+        self._parameters_data = plain(asdict(p))
+        self.estimate = np.zeros(2)              # CoM x, x' (LIPM), ankle frame
+        self.started = False                     # the estimator has its first measurement
+        self.previous_cop = 0.0                  # m, the CoP of the step before (the estimator's input)
+        self.offsets = {"ankle_pitch": 0.0, "ankle_roll": 0.0, "hip_pitch": 0.0, "arm_pitch": 0.0}
+        self.ticks = 0
+        self._outputs = {**{f"q_ref.{j}": float(v) for j, v in start.items()}, "capture_point.x": 0.0,
+                         "cop.x": 0.0, "cop.y": 0.0, "single_support": False}
+
+    @property
+    def time(self) -> float:
+        return self.ticks * STEP
+
+    def outputs(self) -> dict[str, Any]:
+        return dict(self._outputs)
+
+    def _check_target(self, name: str, value: Any) -> float:
+        low, high = self._limits[name.split(".", 1)[1]]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value)
+                                                                                   and low <= value <= high):
+            raise ValueError(f"balance_controller: input {name} = {value!r} rad is not within the joint limits "
+                             f"[{low!r}, {high!r}] rad")
+        return float(value)
+
+    def _checked(self, inputs: Mapping[str, Any]) -> dict[str, Any]:
+        missing = [n for n in INPUTS if n not in inputs]
+        unknown = sorted(set(inputs) - set(INPUTS))
+        if missing or unknown:
+            raise ValueError("balance_controller: " + "; ".join(([f"missing inputs {missing}"] if missing else [])
+                                                                + ([f"unknown inputs {unknown}"] if unknown else [])))
+        values = dict(inputs)
+        for j in CONTROLLED:
+            values[f"q_ff.{j}"] = self._check_target(f"q_ff.{j}", inputs[f"q_ff.{j}"])
+        phase = inputs["phase"]
+        if isinstance(phase, bool) or not isinstance(phase, (int, np.integer)) or not 0 <= phase <= 5:
+            raise ValueError(f"balance_controller: input phase = {phase!r} is not a kick phase 0-5")
+        for name in (*FSR, "com.x"):
+            value = inputs[name]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"balance_controller: input {name} = {value!r} is not a finite number")
+        return values
+
+    def step(self, inputs: Mapping[str, Any]) -> None:
+        u = self._checked(inputs)
+        p, g, h = self.parameters, self.gains, STEP
+        cop_x, cop_y, load = left_cop(u)
+        single = (u["phase"] in SINGLE_SUPPORT_PHASES and load >= MIN_LEFT_LOAD
+                  and sum(u[f"fsr.R.{s}"] for s in aldebaran.FSR_ORDER) < p.single_support_load)
+
+        # LIPM Kalman filter (predictor form): the com.x and the CoP of the same instant
+        if not self.started:
+            self.estimate = np.array([u["com.x"], 0.0])
+            self.started = True
+        residual = u["com.x"] - self.estimate[0]
+        self.estimate = g.A @ self.estimate + g.B[:, 0] * self.previous_cop + g.L[:, 0] * residual
+        self.previous_cop = cop_x if load >= MIN_LEFT_LOAD else self.estimate[0]
+        capture = float(self.estimate[0] + self.estimate[1] / g.omega)
+
+        off = self.offsets
+        decay = h / p.return_time
+        if p.enabled and single:
+            beyond = capture - _clip(capture, p.capture_rear, p.capture_front)
+            if beyond != 0.0:          # a push: the LQR drives the CoP towards the edge
+                rate = -float(g.K[0, 0] * beyond + g.K[0, 1] * off["ankle_pitch"])
+            else:                      # safe: yield to CoP peaks beyond the soft limits
+                rate = -p.admittance_gain * (cop_x - _clip(cop_x, p.cop_rear, p.cop_front)) \
+                    - off["ankle_pitch"] / p.return_time
+            off["ankle_pitch"] = _clip(off["ankle_pitch"] + h * rate, -p.ankle_limit, p.ankle_limit)
+            # roll: a larger AnkleRoll target moves the CoP to -y
+            roll_rate = p.admittance_gain * (cop_y - _clip(cop_y, p.cop_right, p.cop_left))
+            off["ankle_roll"] = _clip(off["ankle_roll"] + h * roll_rate - decay * off["ankle_roll"],
+                                      -p.ankle_limit, p.ankle_limit)
+            off["hip_pitch"] += h * p.hip_gain * beyond / p.return_time - decay * off["hip_pitch"]
+            off["arm_pitch"] += h * p.arm_gain * beyond / p.return_time - decay * off["arm_pitch"]
+        else:
+            for key in off:
+                off[key] -= decay * off[key]
+
+        targets = {j: u[f"q_ff.{j}"] for j in CONTROLLED}
+        if p.enabled:
+            targets["LAnklePitch"] += off["ankle_pitch"]
+            targets["LAnkleRoll"] += off["ankle_roll"]
+            targets["LHipPitch"] += off["hip_pitch"]
+            targets["LShoulderPitch"] += off["arm_pitch"]
+            targets["RShoulderPitch"] += off["arm_pitch"]
+        self._outputs = {**{f"q_ref.{j}": _clip(v, *self._limits[j]) for j, v in targets.items()},
+                         "capture_point.x": capture, "cop.x": cop_x, "cop.y": cop_y, "single_support": single}
+        self.ticks += 1
+
+    # --- state: the estimate, the offsets, the outputs -------------------------------------------
+    STATE_KEYS = ("parameters", "estimate", "started", "previous_cop", "offsets", "ticks", "outputs")
+
+    def get_state(self) -> dict[str, Any]:
+        return {"parameters": dict(self._parameters_data), "estimate": self.estimate.copy(), "started": self.started,
+                "previous_cop": self.previous_cop, "offsets": dict(self.offsets), "ticks": self.ticks,
+                "outputs": dict(self._outputs)}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a `get_state()` of a controller with the same parameters (ValueError naming the
+        field otherwise; nothing changes then)."""
+        fields = StateReader(state, "balance_controller", self.STATE_KEYS)
+        fields.same("parameters", self._parameters_data)
+        estimate = fields.array("estimate", (2,), finite=True)
+        started = fields.boolean("started")
+        previous_cop = fields.real("previous_cop")
+        offsets = fields.reals("offsets", tuple(self.offsets))
+        ticks = fields.integer("ticks", low=0)
+        out = fields.section("outputs", OUTPUTS)
+        outputs = {f"q_ref.{j}": out.real(f"q_ref.{j}") for j in CONTROLLED}
+        for j in CONTROLLED:
+            low, high = self._limits[j]
+            if not low <= outputs[f"q_ref.{j}"] <= high:
+                raise out.error(f"state.outputs.q_ref.{j} = {outputs[f'q_ref.{j}']!r} rad is outside the joint "
+                                f"limits [{low!r}, {high!r}] rad")
+        outputs.update({name: out.real(name) for name in ("capture_point.x", "cop.x", "cop.y")})
+        outputs["single_support"] = out.boolean("single_support")
+        self.estimate, self.started, self.previous_cop = estimate, started, previous_cop
+        self.offsets, self.ticks, self._outputs = offsets, ticks, outputs

@@ -1,0 +1,70 @@
+"""FMU wrapper of the balance controller: declarations and delegation to core.BalanceController."""
+
+from dataclasses import asdict
+
+from ..fmu_runtime.errors import InputError, ParameterError
+from ..fmu_runtime.slave import ContractSlave
+from ..nao_description import robot
+from .core import CONTROLLED, FSR, BalanceController
+from .parameters import PARAMETER_SETS, BalanceParameters, parameter_fields
+
+ZMP_RANGE = 10.0        # m: |com.x| accepted (the torque model's estimates stay within it)
+FSR_RANGE = (-5.0, 10.0)   # kg: an FSR reading with any of the plant's offsets and noise
+
+
+class BalanceControllerSlave(ContractSlave):
+    model_identifier = "balance_controller"
+    description = ("Balance for the kick on the left foot: a LIPM Kalman estimate of the capture point; the "
+                   "support ankle yields to CoP peaks while it is safe and drives the CoP to the edge (LQR) when "
+                   "it is not; targets of the support leg and the arms from the kick generator's.")
+    bundle = ("nao_description",)
+    requirements = ("numpy>=1.26,<3", "control>=0.10.1,<0.11", "scipy>=1.11")
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.parameters = asdict(PARAMETER_SETS["simulation"])
+        self.add_parameters(parameter_fields(), "parameters")
+        kick_ready = robot.keyframe_pose("kick-ready")
+        self.inputs: dict = {f"q_ff.{j}": kick_ready[j] for j in CONTROLLED}
+        self.inputs.update({"phase": 0, "com.x": 0.0, **{name: 0.0 for name in FSR}})
+        for j in CONTROLLED:
+            low, high = robot.JOINT_LIMITS[j]
+            self.add_real(f"q_ff.{j}", "input", f"The kick generator's {j} target", unit="rad",
+                          start=kick_ready[j], min=low, max=high, **self._io(f"q_ff.{j}"))
+        self.add_integer("phase", "input", "The kick generator's phase (0 stand ... 5 done)", start=0, min=0, max=5,
+                         **self._io("phase"))
+        for name in FSR:
+            self.add_real(name, "input", f"Foot pressure sensor {name[4:]} (NAOqi kg)", unit="kg", start=0.0,
+                          min=FSR_RANGE[0], max=FSR_RANGE[1], **self._io(name))
+        self.add_real("com.x", "input", "Kinematic CoM x in the support-ankle frame (the torque model's)", unit="m",
+                      start=0.0, min=-ZMP_RANGE, max=ZMP_RANGE, **self._io("com.x"))
+        for j in CONTROLLED:
+            self.add_real(f"q_ref.{j}", "output", f"{j} target: the feed-forward plus the balance offset", unit="rad",
+                          getter=lambda n=f"q_ref.{j}": self.core.outputs()[n])
+        self.add_real("capture_point.x", "output", "Estimated capture point x (LIPM), support-ankle frame", unit="m",
+                      getter=lambda: self.core.outputs()["capture_point.x"])
+        self.add_real("cop.x", "output", "Left-foot CoP x from its FSRs, ankle frame", unit="m",
+                      getter=lambda: self.core.outputs()["cop.x"])
+        self.add_real("cop.y", "output", "Left-foot CoP y from its FSRs, ankle frame", unit="m",
+                      getter=lambda: self.core.outputs()["cop.y"])
+        self.add_boolean("single_support", "output", "Standing on the left foot in the kick (control acts)",
+                         getter=lambda: self.core.outputs()["single_support"])
+
+    def _io(self, name: str) -> dict:
+        return {"getter": lambda: self.inputs[name], "setter": lambda v: self.inputs.__setitem__(name, v)}
+
+    def build_core(self) -> BalanceController:
+        try:
+            parameters = BalanceParameters(**self.parameters)
+        except ValueError as error:
+            raise ParameterError(f"{self._who()}: {error}") from None
+        try:
+            return BalanceController(parameters, {f"q_ff.{j}": self.inputs[f"q_ff.{j}"] for j in CONTROLLED})
+        except ValueError as error:
+            raise InputError(f"{self._who()}: {error}") from None
+
+    def step(self, current_time: float, step_size: float) -> None:
+        try:
+            self.core.step(dict(self.inputs))
+        except ValueError as error:
+            raise InputError(f"{self._who()}: {error}") from None

@@ -1,0 +1,55 @@
+"""The linear inverted pendulum (LIPM, THESIS.md eqs. 3.2, 3.3): closed form, capture point, push bound.
+
+The CoM at constant height z above the floor obeys x'' = omega^2 (x - p) + a, omega = sqrt(g / z),
+with p the CoP (ZMP) and a an external acceleration (a push). For constant p and a:
+
+    x(t) = s + (x0 - s) cosh(omega t) + (v0 / omega) sinh(omega t),   s = p + a / omega^2   (3.2, 3.3: p = a = 0)
+
+The capture point xi = x + v / omega obeys xi' = omega (xi - p) + a / omega: it runs away from
+the CoP, and the CoM can be brought to rest over the foot with the CoP inside it only while xi is
+inside it (ankle strategy; turning the body or the arms can do more).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..nao_description import aldebaran
+
+
+def omega(height: float, g: float = aldebaran.G) -> float:
+    """1/s, sqrt(g / z) of a pendulum of CoM height `height` (m) above the CoP's plane."""
+    if not (math.isfinite(height) and height > 0.0):
+        raise ValueError(f"LIPM height = {height!r} m must be a positive number")
+    return math.sqrt(g / height)
+
+
+def state_at(t: float, x0: float, v0: float, w: float, cop: float = 0.0, push: float = 0.0) -> tuple[float, float]:
+    """(x, v) at time t from (x0, v0) with the CoP held at `cop` and a push acceleration `push` (m/s2)."""
+    s = cop + push / (w * w)
+    c, sh = math.cosh(w * t), math.sinh(w * t)
+    return s + (x0 - s) * c + v0 / w * sh, (x0 - s) * w * sh + v0 * c
+
+
+def capture_point(x: float, v: float, w: float) -> float:
+    return x + v / w
+
+
+def largest_impulse(x0: float, v0: float, w: float, edge: float, duration: float, mass: float,
+                    lever: float = 1.0) -> float:
+    """N.s: the largest impulse of a pulse of constant force over `duration` (s) after which the
+    capture point can still stay inside the foot, the CoP held at `edge` (m) throughout (the most
+    the ankle can do). Positive `edge` ahead of xi: a forward push (> 0); behind: backward (< 0).
+
+    `lever` = z_F / z, the height of the push's point of application over the CoM's: a force F there
+    turns the pendulum like F z_F / z at the CoM (moment balance about the CoP). From
+    (xi - edge)(T) = (xi0 - edge) e^(wT) + (a / w^2)(e^(wT) - 1) <= 0 with a = F lever / m; as
+    duration -> 0 it is the instantaneous m w (edge - xi0) / lever."""
+    if not (duration >= 0.0 and mass > 0.0 and lever > 0.0):
+        raise ValueError(f"LIPM push bound: duration {duration!r} s, mass {mass!r} kg, lever {lever!r} must be "
+                         "positive")
+    margin = edge - capture_point(x0, v0, w)
+    if duration == 0.0:
+        return mass * w * margin / lever
+    growth = math.exp(w * duration)
+    return mass * w * w * duration * margin * growth / ((growth - 1.0) * lever)

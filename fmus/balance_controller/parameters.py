@@ -1,0 +1,84 @@
+"""The balance controller's parameters (units, ranges and descriptions in the field metadata) and sets."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from ..nao_description import aldebaran
+from ..nao_description.robot import JOINT_LIMITS
+
+STEP = 0.01
+# the left sole's FSR rows (ankle frame): the CoP cannot leave them while the foot is flat
+FOOT_FRONT = max(x for x, _ in aldebaran.FSR_POSITIONS["L"].values())            # +70.25 mm
+FOOT_REAR = min(x for x, _ in aldebaran.FSR_POSITIONS["L"].values())             # -30.25 mm
+FOOT_LEFT = max(y for _, y in aldebaran.FSR_POSITIONS["L"].values())             # +29.9 mm (outer)
+FOOT_RIGHT = min(y for _, y in aldebaran.FSR_POSITIONS["L"].values())            # -23.1 mm (inner)
+LEG_PITCH_STIFFNESS = 110.0          # N.m/rad, the plant's leg pitch servos (nao_plant README, "servos")
+LEG_ROLL_STIFFNESS = 120.0
+MASS = aldebaran.TOTAL_MASS_THESIS  # kg, eq. 5.1
+
+
+def _p(default, unit, description, low, high):
+    return field(default=default, metadata={"unit": unit, "description": description, "min": low, "max": high})
+
+
+@dataclass(frozen=True)
+class BalanceParameters:
+    """Defaults: the "simulation" and "reality" sets (the same gains; README.md says how they were found)."""
+
+    enabled: bool = field(default=True, metadata={"description": "Control on; false: every target is its "
+                                                                 "feed-forward (one step late, as the PID's)"})
+    com_height: float = _p(0.261, "m", "CoM height above the sole for the LIPM (kick-ready, measured)", 0.1, 0.5)
+    # estimator (Kalman filter on the LIPM)
+    process_noise: float = _p(1.0, "m/s2", "Kalman: std of the unmodelled CoM acceleration", 1e-3, 100.0)
+    measurement_noise: float = _p(0.0005, "m", "Kalman: std of the kinematic CoM's error", 1e-5, 0.1)
+    # CoP limiter (admittance) while the capture point is safe
+    cop_front: float = _p(0.035, "m", "Soft front CoP limit: beyond it the ankle yields (ankle frame)",
+                          0.0, FOOT_FRONT)
+    cop_rear: float = _p(-0.025, "m", "Soft rear CoP limit (ankle frame)", FOOT_REAR, 0.0)
+    cop_left: float = _p(0.02, "m", "Soft outer (left) CoP limit (ankle frame)", 0.0, FOOT_LEFT)
+    cop_right: float = _p(-0.015, "m", "Soft inner (right) CoP limit (ankle frame)", FOOT_RIGHT, 0.0)
+    admittance_gain: float = _p(100.0, "rad/(m.s)", "Ankle target rate per metre of CoP beyond its soft limit",
+                                0.0, 1000.0)
+    # capture-point feedback while it is not
+    capture_front: float = _p(0.04, "m", "Front edge of the safe capture-point band (ankle frame)", 0.0, FOOT_FRONT)
+    capture_rear: float = _p(-0.01, "m", "Rear edge of the safe capture-point band", FOOT_REAR, 0.0)
+    weight_capture: float = _p(1.0, "1/m2", "LQR weight of the capture point beyond its band", 0.0, 1e6)
+    weight_offset: float = _p(0.01, "1/rad2", "LQR weight of the ankle offset", 1e-9, 1e6)
+    weight_rate: float = _p(0.001, "s2/rad2", "LQR weight of the ankle offset's rate", 1e-9, 1e6)
+    return_time: float = _p(0.15, "s", "Time constant of the offsets' return to the feed-forward", 0.01, 10.0)
+    ankle_limit: float = _p(0.3, "rad", "Largest ankle offset (pitch and roll)", 0.0, 1.0)
+    # hip strategy and arms: from the capture point beyond its band
+    hip_gain: float = _p(0.0, "rad/m", "Support HipPitch offset per metre of capture point beyond the band",
+                         -100.0, 100.0)
+    arm_gain: float = _p(0.0, "rad/m", "Both ShoulderPitch offsets per metre of capture point beyond the band",
+                         -100.0, 100.0)
+    single_support_load: float = _p(0.3, "kg", "Right-foot FSR sum below which the robot stands on its left foot",
+                                    0.0, 5.0)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "enabled":
+                if not isinstance(value, bool):
+                    raise ValueError(f"balance_controller: parameter enabled = {value!r} is not a Boolean")
+                continue
+            low, high, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"balance_controller: parameter {f.name} = {value!r} is not a finite number")
+            if not low <= value <= high:
+                raise ValueError(f"balance_controller: parameter {f.name} = {value!r} {unit} is outside "
+                                 f"[{low!r}, {high!r}]")
+        if self.capture_rear >= self.capture_front:
+            raise ValueError(f"balance_controller: parameter capture_rear = {self.capture_rear!r} m must lie behind "
+                             f"capture_front = {self.capture_front!r} m")
+
+
+def parameter_fields() -> tuple[dataclasses.Field, ...]:
+    return dataclasses.fields(BalanceParameters)
+
+
+PARAMETER_SETS: dict[str, BalanceParameters] = {"simulation": BalanceParameters(), "reality": BalanceParameters()}
+OFF = BalanceParameters(enabled=False)
