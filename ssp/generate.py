@@ -7,12 +7,18 @@ folder in a clone, ./ssp elsewhere: never site-packages)
 
 - SystemStructure.ssd: the four FMUs wired by the interface contract (fmus/README.md).
 - arm_passthrough.ssd: the same system with the PID swapped for the pass-through FMU.
+- push.ssd: SystemStructure.ssd with a push_source FMU feeding the plant's push inputs.
+- balance.ssd: the PID swapped for the balance controller, which takes the kick generator's
+  targets of the support leg and the arms and gives the plant its own (kick -> controller -> plant);
+  balance_push.ssd: the same with the push source.
 - parameters/<set>/<component>.ssv, one ParameterSet per set and component (a component's
   bindings are alternatives named by the set, as libcosim and ecos read them):
     reality, simulation:   kick_generator and pid_antiwindup from their cores' PARAMETER_SETS;
     *-nocontrol:           the same with the PID's K_P = 0. P, I (K_P/T_n) and D (K_P*T_v) all
                            scale with K_P, so u = 0 and arm_cmd = u_ff (the feed-forward);
-    every set:             the plant starts in the kick-ready pose with the ball in the scene.
+    every set:             the plant starts in the kick-ready pose with the ball in the scene;
+                           push_source: PUSH (1 N.s forward at 2.5 s, which every set survives);
+                           balance_controller: its core's set, off (enabled = false) in *-nocontrol.
 tests/ssp checks that these files are what this script writes.
 """
 
@@ -32,6 +38,8 @@ if (HERE.parent / "orchestrator").is_dir() and str(HERE.parent) not in sys.path:
 from fmus.kick_generator.core import KickGenerator  # noqa: E402
 from fmus.kick_generator.parameters import PARAMETER_SETS as KICK_SETS, KickParameters  # noqa: E402
 from fmus.nao_description import aldebaran, robot  # noqa: E402
+from fmus.balance_controller.core import CONTROLLED  # noqa: E402
+from fmus.balance_controller.parameters import OFF as BALANCE_OFF, PARAMETER_SETS as BALANCE_SETS  # noqa: E402
 from fmus.pid_antiwindup.controller import PARAMETER_SETS as PID_SETS  # noqa: E402
 from orchestrator import paths  # noqa: E402
 from orchestrator.kick_timing import span_of_core  # noqa: E402
@@ -49,6 +57,8 @@ PLANT_PARAMETERS = {"initial_pose": "kick-ready", "ball.enabled": True}
 ARM = "LShoulderPitch"                        # the support arm: commanded by the PID
 KICK_JOINTS = [j for j in robot.COMMANDED_JOINTS if j != ARM]
 FSR = [f"fsr.{side}.{sensor}" for side in "LR" for sensor in aldebaran.FSR_ORDER]
+PUSH_INPUTS = [f"push.force.{a}" for a in "xy"]
+PUSH = {"start_time": 2.5, "duration": 0.1, "force_x": 10.0, "force_y": 0.0}
 SENSORS = ([(f"q.{j}", "rad") for j in robot.JOINT_NAMES] + [(f"acc.{a}", "m/s2") for a in "xyz"]
            + [(f"gyro.{a}", "rad/s") for a in "xyz"] + [(name, "kg") for name in FSR])
 
@@ -72,6 +82,57 @@ def components(controller: str, controller_source: str, bindings: bool) -> list[
             ComponentSpec("kick_generator", "resources/kick_generator.fmu", kick, bound("kick_generator")),
             ComponentSpec("torque_model", "resources/torque_model.fmu", torque, []),
             ComponentSpec(controller, controller_source, pid, bound(controller))]
+
+
+def push_source() -> ComponentSpec:
+    return ComponentSpec("push_source", "resources/push_source.fmu",
+                         [_real(n, "output", "N") for n in PUSH_INPUTS],
+                         [f"parameters/{s}/push_source.ssv" for s in SETS])
+
+
+def with_push(parts: list[ComponentSpec], wires: list[ConnectionSpec]):
+    """The system with the push source wired to the plant's push inputs."""
+    plant = parts[0]
+    assert plant.name == "nao_plant"
+    plant = ComponentSpec(plant.name, plant.source, plant.connectors + [_real(n, "input", "N") for n in PUSH_INPUTS],
+                          plant.parameter_files)
+    return ([plant, *parts[1:], push_source()],
+            wires + [ConnectionSpec(f"push_source.{n}", f"nao_plant.{n}") for n in PUSH_INPUTS])
+
+
+def balance_components() -> list[ComponentSpec]:
+    """The balance controller in the PID's place: kick generator -> controller -> plant."""
+    sets = [f"parameters/{s}/{{}}.ssv" for s in SETS]
+    plant = [_real(f"q_ref.{j}", "input", "rad") for j in robot.COMMANDED_JOINTS] + \
+            [_real(n, "output", u) for n, u in SENSORS]
+    kick = [_real(f"q_ref.{j}", "output", "rad") for j in robot.COMMANDED_JOINTS] + \
+           [ConnectorSpec("phase", "output", "Integer")]
+    torque = [_real(n, "input", u) for n, u in SENSORS] + [_real("com.x", "output", "m")]
+    balance = ([_real(f"q_ff.{j}", "input", "rad") for j in CONTROLLED] + [ConnectorSpec("phase", "input", "Integer")]
+               + [_real(n, "input", "kg") for n in FSR] + [_real("com.x", "input", "m")]
+               + [_real(f"q_ref.{j}", "output", "rad") for j in CONTROLLED])
+    return [ComponentSpec("nao_plant", "resources/nao_plant.fmu", plant, [f.format("nao_plant") for f in sets]),
+            ComponentSpec("kick_generator", "resources/kick_generator.fmu", kick,
+                          [f.format("kick_generator") for f in sets]),
+            ComponentSpec("torque_model", "resources/torque_model.fmu", torque, []),
+            ComponentSpec("balance_controller", "resources/balance_controller.fmu", balance,
+                          [f.format("balance_controller") for f in sets])]
+
+
+def balance_connections() -> list[ConnectionSpec]:
+    return ([ConnectionSpec(f"kick_generator.q_ref.{j}", f"nao_plant.q_ref.{j}") for j in robot.COMMANDED_JOINTS
+             if j not in CONTROLLED]
+            + [ConnectionSpec(f"kick_generator.q_ref.{j}", f"balance_controller.q_ff.{j}") for j in CONTROLLED]
+            + [ConnectionSpec("kick_generator.phase", "balance_controller.phase")]
+            + [ConnectionSpec(f"nao_plant.{n}", f"torque_model.{n}") for n, _ in SENSORS]
+            + [ConnectionSpec(f"nao_plant.{n}", f"balance_controller.{n}") for n in FSR]
+            + [ConnectionSpec("torque_model.com.x", "balance_controller.com.x")]
+            + [ConnectionSpec(f"balance_controller.q_ref.{j}", f"nao_plant.q_ref.{j}") for j in CONTROLLED])
+
+
+def balance_values(core_set: str, control: bool) -> dict:
+    parameters = BALANCE_SETS[core_set] if control else BALANCE_OFF
+    return dataclasses.asdict(parameters)
 
 
 def connections(controller: str) -> list[ConnectionSpec]:
@@ -111,11 +172,26 @@ def files() -> dict[str, bytes]:
             "nao_kick_arm_passthrough", components("arm_passthrough", "resources/arm_passthrough.fmu", False),
             connections("arm_passthrough"), step_size=str(float(STEP)), stop_time=stop,
             description="NAO kick with the PID swapped for a pass-through (arm_cmd = u_ff)"),
+        "push.ssd": ssd_document(
+            "nao_kick_push", *with_push(components("pid_antiwindup", "resources/pid_antiwindup.fmu", True),
+                                        connections("pid_antiwindup")),
+            step_size=str(float(STEP)), stop_time=stop,
+            description="NAO kick with the PID and a push on the torso (push_source)"),
+        "balance.ssd": ssd_document(
+            "nao_kick_balance", balance_components(), balance_connections(), step_size=str(float(STEP)),
+            stop_time=stop, description="NAO kick with the balance controller in the PID's place"),
+        "balance_push.ssd": ssd_document(
+            "nao_kick_balance_push", *with_push(balance_components(), balance_connections()),
+            step_size=str(float(STEP)), stop_time=stop,
+            description="NAO kick with the balance controller and a push on the torso (push_source)"),
     }
     for set_name, (core_set, control) in SETS.items():
         out[f"parameters/{set_name}/nao_plant.ssv"] = ssv_document(set_name, PLANT_PARAMETERS)
         out[f"parameters/{set_name}/kick_generator.ssv"] = ssv_document(set_name, kick_values(core_set))
         out[f"parameters/{set_name}/pid_antiwindup.ssv"] = ssv_document(set_name, pid_values(core_set, control))
+        out[f"parameters/{set_name}/push_source.ssv"] = ssv_document(set_name, PUSH)
+        out[f"parameters/{set_name}/balance_controller.ssv"] = ssv_document(set_name,
+                                                                             balance_values(core_set, control))
     return out
 
 
