@@ -30,6 +30,7 @@ PARAMETERS = {
     "torque_model": {"tau_body": 0.7, "rigid_body_base": "imu"},
     "pid_antiwindup": {"K_P": 0.2, "T_n": 0.05, "T_v": 0.008},
     "arm_passthrough": {},
+    "balance_controller": {"cop_front": 0.03, "admittance_gain": 80.0},
     "push_source": {"start_time": 0.1, "duration": 0.05, "force_x": 12.0, "force_y": -3.0},
 }
 STEPS_BEFORE = {"kick_generator": 195}     # into the kick; the others from their start
@@ -50,6 +51,8 @@ def inputs_at(fmu: LoadedFmu, k: int) -> dict:
     for i, v in enumerate(variables(fmu, "input")):
         if v.type == "Boolean":
             values[v.name] = (k // 5 + i) % 2 == 0
+        elif v.type == "Integer":
+            values[v.name] = min(int(v.start) + (k // 5 + i) % 2, int(v.max))
         else:
             value = float(v.start) + 0.01 * (1.0 + math.sin(0.3 * k + i))
             low = -math.inf if v.min is None else float(v.min)

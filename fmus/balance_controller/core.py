@@ -133,7 +133,7 @@ class BalanceController:
             self.started = True
         residual = u["com.x"] - self.estimate[0]
         self.estimate = g.A @ self.estimate + g.B[:, 0] * self.previous_cop + g.L[:, 0] * residual
-        self.previous_cop = cop_x if load >= MIN_LEFT_LOAD else self.estimate[0]
+        self.previous_cop = cop_x if load >= MIN_LEFT_LOAD else float(self.estimate[0])
         capture = float(self.estimate[0] + self.estimate[1] / g.omega)
 
         off = self.offsets

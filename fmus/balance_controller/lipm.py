@@ -3,7 +3,7 @@
 The CoM at constant height z above the floor obeys x'' = omega^2 (x - p) + a, omega = sqrt(g / z),
 with p the CoP (ZMP) and a an external acceleration (a push). For constant p and a:
 
-    x(t) = s + (x0 - s) cosh(omega t) + (v0 / omega) sinh(omega t),   s = p + a / omega^2   (3.2, 3.3: p = a = 0)
+    x(t) = s + (x0 - s) cosh(omega t) + (v0 / omega) sinh(omega t),   s = p - a / omega^2   (3.2, 3.3: p = a = 0)
 
 The capture point xi = x + v / omega obeys xi' = omega (xi - p) + a / omega: it runs away from
 the CoP, and the CoM can be brought to rest over the foot with the CoP inside it only while xi is
@@ -26,7 +26,7 @@ def omega(height: float, g: float = aldebaran.G) -> float:
 
 def state_at(t: float, x0: float, v0: float, w: float, cop: float = 0.0, push: float = 0.0) -> tuple[float, float]:
     """(x, v) at time t from (x0, v0) with the CoP held at `cop` and a push acceleration `push` (m/s2)."""
-    s = cop + push / (w * w)
+    s = cop - push / (w * w)        # where x'' = 0
     c, sh = math.cosh(w * t), math.sinh(w * t)
     return s + (x0 - s) * c + v0 / w * sh, (x0 - s) * w * sh + v0 * c
 

@@ -130,6 +130,7 @@ LAST_FIELD = {
     "torque_model": (("core", "rigid_body", "previous_gyro"), first_to(float("inf")), r"previous_gyro .* non-finite"),
     "pid_antiwindup": (("core", "outputs", "arm_cmd"), lambda _: 3.0, r"arm_cmd = 3.0 rad is outside"),
     "arm_passthrough": (("core", "outputs", "u"), lambda _: 0.5, r"state.outputs.u = 0.5 is not 0"),
+    "balance_controller": (("core", "outputs", "single_support"), lambda _: 1, r"single_support = 1 is not a Boolean"),
     "push_source": (("core", "tick"), lambda _: -1, r"state.tick = -1 is outside"),
 }
 

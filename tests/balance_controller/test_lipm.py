@@ -1,0 +1,55 @@
+"""The LIPM (THESIS.md eqs. 3.2, 3.3) against a numerical integration, and its push bound."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from fmus.balance_controller import lipm
+
+W = lipm.omega(0.26)
+
+
+def integrated(t, x0, v0, cop=0.0, push=0.0):
+    sol = solve_ivp(lambda _, s: [s[1], W * W * (s[0] - cop) + push], (0.0, t), [x0, v0], rtol=1e-11, atol=1e-13)
+    return sol.y[0, -1], sol.y[1, -1]
+
+
+@pytest.mark.parametrize("x0, v0, cop, push", [(0.01, 0.0, 0.0, 0.0), (0.0, 0.05, 0.0, 0.0),
+                                               (0.02, -0.1, 0.05, 0.0), (-0.01, 0.03, 0.02, 1.5)])
+def test_the_closed_form_is_the_pendulums_motion(x0, v0, cop, push):
+    for t in (0.05, 0.3, 0.8):
+        assert lipm.state_at(t, x0, v0, W, cop, push) == pytest.approx(integrated(t, x0, v0, cop, push), abs=1e-9)
+
+
+def test_eq_3_2_and_omega():
+    assert W == pytest.approx(math.sqrt(9.81 / 0.26))
+    x, _ = lipm.state_at(0.2, 0.01, 0.02, W)
+    assert x == pytest.approx(0.01 * math.cosh(W * 0.2) + 0.02 / W * math.sinh(W * 0.2), abs=1e-15)
+    with pytest.raises(ValueError, match=r"LIPM height = -0.2 m must be a positive number"):
+        lipm.omega(-0.2)
+
+
+def test_the_cop_on_the_capture_point_brings_the_com_to_rest_there():
+    x0, v0 = 0.005, 0.12
+    xi = lipm.capture_point(x0, v0, W)
+    x, v = lipm.state_at(3.0, x0, v0, W, cop=xi)
+    assert (x, v) == pytest.approx((xi, 0.0), abs=1e-6)
+
+
+@pytest.mark.parametrize("edge, x0, v0, lever", [(0.07, 0.001, -0.01, 1.0), (-0.03, 0.005, 0.02, 1.33),
+                                                 (0.07, -0.01, 0.05, 1.2)])
+def test_the_largest_impulse_leaves_the_capture_point_on_the_edge(edge, x0, v0, lever):
+    mass, duration = 5.08, 0.1
+    impulse = lipm.largest_impulse(x0, v0, W, edge, duration, mass, lever)
+    accel = impulse / duration / mass * lever
+    x, v = integrated(duration, x0, v0, cop=edge, push=accel)           # the CoP at the edge during the pulse
+    assert lipm.capture_point(x, v, W) == pytest.approx(edge, abs=1e-9)
+    assert math.copysign(1.0, impulse) == math.copysign(1.0, edge - lipm.capture_point(x0, v0, W))
+    # a shorter pulse of the same impulse is easier to catch; the instantaneous limit is m w margin / lever
+    short = lipm.largest_impulse(x0, v0, W, edge, 1e-6, mass, lever)
+    instant = lipm.largest_impulse(x0, v0, W, edge, 0.0, mass, lever)
+    assert abs(short) < abs(impulse)
+    assert short == pytest.approx(instant, rel=1e-5)
+    assert instant == pytest.approx(mass * W * (edge - x0 - v0 / W) / lever)
