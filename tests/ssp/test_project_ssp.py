@@ -13,7 +13,8 @@ from orchestrator.project_ssp import build_project_ssp
 from ssp import generate
 
 SSP = Path(generate.__file__).parent
-FMUS = ["arm_passthrough", "kick_generator", "nao_plant", "pid_antiwindup", "torque_model"]
+FMUS = ["arm_passthrough", "balance_controller", "kick_generator", "nao_plant", "pid_antiwindup", "push_source",
+        "torque_model"]
 
 
 @pytest.fixture
@@ -33,7 +34,8 @@ def test_the_archive_holds_the_ssds_the_parameter_sets_and_the_fmus(tmp_path, fm
         names = set(z.namelist())
         assert z.read("resources/nao_plant.fmu") == b"stand-in for nao_plant"
         assert z.read("SystemStructure.ssd") == (SSP / "SystemStructure.ssd").read_bytes()
-    assert names == ({"SystemStructure.ssd", "arm_passthrough.ssd"} | {f"resources/{n}.fmu" for n in FMUS}
+    assert names == ({"SystemStructure.ssd", "arm_passthrough.ssd", "push.ssd", "balance.ssd", "balance_push.ssd"}
+                     | {f"resources/{n}.fmu" for n in FMUS}
                      | {p.relative_to(SSP).as_posix() for p in SSP.glob("parameters/**/*.ssv")})
 
 

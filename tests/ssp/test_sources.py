@@ -102,3 +102,41 @@ def test_the_variant_swaps_only_the_controller(system):
         assert variant.components[name].connectors.keys() == system.components[name].connectors.keys()
         assert ({s: {k: v.value for k, v in p.items()} for s, p in variant.components[name].parameter_sets.items()}
                 == {s: {k: v.value for k, v in p.items()} for s, p in system.components[name].parameter_sets.items()})
+
+
+PUSH = {("push_source.push.force.x", "nao_plant.push.force.x"), ("push_source.push.force.y", "nao_plant.push.force.y")}
+
+
+def test_the_push_variant_is_the_system_with_the_push_source(system):
+    variant = read_ssd(SSP / "push.ssd")
+    assert list(variant.components) == [*system.components, "push_source"]
+    assert {(c.start, c.end) for c in variant.connections} == {(c.start, c.end) for c in system.connections} | PUSH
+    for name in SETS:
+        pulse = {k: v.value for k, v in variant.components["push_source"].parameter_sets[name].items()}
+        assert pulse == generate.PUSH
+    plant = {c.name for c in variant.components["nao_plant"].connectors.values() if c.kind == "input"}
+    assert plant == {f"q_ref.{j}" for j in robot.COMMANDED_JOINTS} | {"push.force.x", "push.force.y"}
+
+
+def test_the_balance_variants_put_the_controller_between_kick_and_plant():
+    from fmus.balance_controller.core import CONTROLLED
+    from fmus.balance_controller.parameters import PARAMETER_SETS as BALANCE_SETS
+
+    variant = read_ssd(SSP / "balance.ssd")
+    assert list(variant.components) == ["nao_plant", "kick_generator", "torque_model", "balance_controller"]
+    wires = {(c.start, c.end) for c in variant.connections}
+    feeds = {end for _, end in wires if end.startswith("nao_plant.q_ref.")}
+    assert feeds == {f"nao_plant.q_ref.{j}" for j in robot.COMMANDED_JOINTS}         # every servo, once
+    for j in CONTROLLED:
+        assert (f"kick_generator.q_ref.{j}", f"balance_controller.q_ff.{j}") in wires
+        assert (f"balance_controller.q_ref.{j}", f"nao_plant.q_ref.{j}") in wires
+        assert (f"kick_generator.q_ref.{j}", f"nao_plant.q_ref.{j}") not in wires
+    assert ("torque_model.com.x", "balance_controller.com.x") in wires
+    assert ("kick_generator.phase", "balance_controller.phase") in wires
+    for name in SETS:
+        values = {k: v.value for k, v in variant.components["balance_controller"].parameter_sets[name].items()}
+        assert values["enabled"] is (not name.endswith("-nocontrol"))
+        if values["enabled"]:
+            assert values == dataclasses.asdict(BALANCE_SETS[name])
+    pushed = read_ssd(SSP / "balance_push.ssd")
+    assert {(c.start, c.end) for c in pushed.connections} == wires | PUSH
