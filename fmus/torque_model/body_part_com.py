@@ -13,12 +13,15 @@ import numpy as np
 from ..nao_description import aldebaran
 from .kinematics import NaoKinematics
 
-AXIS_JOINTS = {"Shoulder": "ShoulderPitch", "Elbow": "ElbowRoll", "Hip": "HipPitch", "Knee": "KneePitch"}
+AXIS_JOINTS = {"Shoulder": "ShoulderPitch", "Elbow": "ElbowRoll", "Hip": "HipPitch", "Knee": "KneePitch",
+               "Ankle": "AnklePitch"}
 # the pairs (axis, part) eqs. 4.13-4.19 (arm) and 4.21-4.27 (leg) need
 ARM_PAIRS = (("Shoulder", "Shoulder"), ("Shoulder", "Biceps"), ("Shoulder", "Elbow"), ("Shoulder", "Forearm"),
              ("Shoulder", "Hand"), ("Elbow", "Hand"))
 LEG_PAIRS = (("Hip", "Thigh"), ("Hip", "Tibia"), ("Hip", "Ankle"), ("Hip", "Foot"), ("Knee", "Ankle"),
              ("Knee", "Foot"))
+# the Steiner terms the corrected model adds (4.18, 4.25, 4.28, 4.29), computed only for it
+CORRECTION_PAIRS = {"arm": (("Elbow", "Forearm"),), "leg": (("Knee", "Tibia"), ("Ankle", "Ankle"), ("Ankle", "Foot"))}
 
 
 def perpendicular_distance(axis_point: np.ndarray, axis_direction: np.ndarray, point: np.ndarray) -> float:
@@ -35,6 +38,8 @@ class BodyPartCom:
         self.kinematics = kinematics
         self._pairs = {(side, limb): _PairSet(kinematics, side, pairs)
                        for side in "LR" for limb, pairs in (("arm", ARM_PAIRS), ("leg", LEG_PAIRS))}
+        self._extra = {(side, limb): _PairSet(kinematics, side, pairs)
+                       for side in "LR" for limb, pairs in CORRECTION_PAIRS.items()}
 
     def distance(self, side: str, axis: str, part: str) -> float:
         point, direction = self.kinematics.joint_axis(side + AXIS_JOINTS[axis])
@@ -47,6 +52,10 @@ class BodyPartCom:
     def leg(self, side: str) -> dict[str, float]:
         """{'Hip-Thigh': r_{S,Hip-Thigh}, ...} for eqs. 4.21-4.27."""
         return self._pairs[side, "leg"].distances()
+
+    def corrections(self, side: str, limb: str) -> dict[str, float]:
+        """The distances of CORRECTION_PAIRS[limb] ('Elbow-Forearm', 'Knee-Tibia', 'Ankle-Ankle', 'Ankle-Foot')."""
+        return self._extra[side, limb].distances()
 
 
 class _PairSet:

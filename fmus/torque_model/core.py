@@ -187,18 +187,29 @@ class TorqueModel:
         _, q_dd = self.differences(q)                                        # 5.1.6
 
         raw = {}
+        corrected = p.model == "corrected"
         for side, name in zip(SIDES, ("M.arm_l", "M.arm_r")):
-            inertias = tm.arm_inertias(side, self.body_part_com.arm(side), gamma=q[j[side + "ElbowYaw"]],
-                                       delta=q[j[side + "WristYaw"]])                       # 4.13-4.19
-            raw[name] = tm.arm_moment(inertias, alpha_dd=q_dd[j[side + "ShoulderPitch"]],
-                                      beta_dd=q_dd[j[side + "ElbowRoll"]], phi=q[j[side + "ShoulderRoll"]],
+            gamma, delta = q[j[side + "ElbowYaw"]], q[j[side + "WristYaw"]]
+            alpha_dd, beta_dd = q_dd[j[side + "ShoulderPitch"]], q_dd[j[side + "ElbowRoll"]]
+            if corrected:
+                r = {**self.body_part_com.arm(side), **self.body_part_com.corrections(side, "arm")}
+                inertias = tm.corrected_arm_inertias(side, r, gamma=gamma, delta=delta)
+                raw[name] = tm.corrected_arm_moment(inertias, alpha_dd, beta_dd, phi=q[j[side + "ShoulderRoll"]],
+                                                    gamma=gamma)
+                continue
+            inertias = tm.arm_inertias(side, self.body_part_com.arm(side), gamma=gamma, delta=delta)   # 4.13-4.19
+            raw[name] = tm.arm_moment(inertias, alpha_dd=alpha_dd, beta_dd=beta_dd, phi=q[j[side + "ShoulderRoll"]],
                                       beta=q[j[side + "ElbowRoll"]])                         # 4.20
         k = KICKING_SIDE
-        leg = tm.leg_inertias(k, self.body_part_com.leg(k))                                  # 4.21-4.29
+        if corrected:
+            leg = tm.corrected_leg_inertias(k, {**self.body_part_com.leg(k), **self.body_part_com.corrections(k, "leg")})
+        else:
+            leg = tm.leg_inertias(k, self.body_part_com.leg(k))                              # 4.21-4.29
         raw["M.leg"] = tm.leg_moment(leg, theta_dd=q_dd[j[k + "HipPitch"]], phi_dd=q_dd[j[k + "KneePitch"]],
                                      psi_dd=q_dd[j[k + "AnklePitch"]])                       # 4.30
         # 4.31: accelerometer axes taken as the ankle frame's; gravity removed along its z
-        raw["M.body"] = tm.body_moment(p.m_nao, acc[0], acc[2] - self.g, com[0], com[2])
+        body = tm.corrected_body_moment if corrected else tm.body_moment
+        raw["M.body"] = body(p.m_nao, acc[0], acc[2] - self.g, com[0], com[2])
         self.raw_moments = raw
         filtered = {name: self.filters[name](value) for name, value in raw.items()}          # 5.1.8
         static = tm.static_moment(com[0], p.m_without_foot, self.g)                          # 4.32

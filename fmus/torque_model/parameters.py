@@ -15,6 +15,7 @@ from .filters import TAU_MEANINGS, smoothing_coefficient
 from .rigid_body import BASE_MOTIONS
 
 CYCLE = 0.01     # s, the thesis' cycle (5.1.6)
+MODELS = ("printed", "corrected")   # the thesis' model as printed, or with its four slips fixed (README.md)
 
 
 def _p(default, unit, description, lo=None, hi=None, choices=None):
@@ -26,6 +27,9 @@ def _p(default, unit, description, lo=None, hi=None, choices=None):
 class TorqueModelParameters:
     cycle: float = _p(CYCLE, "s", "Sampling cycle of the difference quotients (5.1.6: 10 ms); the FMU's "
                       "communication step", 1e-4, 0.1)
+    model: str = _p("printed", None, "The thesis model: 'printed' (eqs. 4.18-4.31 as the thesis prints them) or "
+                    "'corrected' (sin(gamma) in 4.20, the Steiner terms of 4.18, 4.25, 4.28, 4.29, the sign of 4.31's "
+                    "x_dd z term)", choices=MODELS)
     tau_body: float = _p(0.65, "1", "Low-pass tau of the body moment M.body (5.1.8: 0.65); a smoothing factor "
                          "in [0, 1), or seconds if tau_meaning = 'time_constant'", 0.0, 100.0)
     tau_dalembert: float = _p(0.55, "1", "Low-pass tau of the d'Alembert moments M.arm_l, M.arm_r, M.leg "

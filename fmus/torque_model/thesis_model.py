@@ -129,3 +129,42 @@ def total_moment(arm_left: float, arm_right: float, leg: float, body: float, sta
 def model_zmp(total: float, mass: float, g: float = aldebaran.G) -> float:
     """ZMP = -M / (m_NAO g) (eq. 5.1), m_NAO = 5.08 kg."""
     return -total / (mass * g)
+
+
+# --- the model corrected (parameter model = "corrected"; README.md, "The model corrected") ----------
+# The four slips of the print fixed, each against the geometry or the mechanics: sin(gamma) for
+# sin(beta) in 4.20, the Steiner terms 4.18, 4.25, 4.28 and 4.29 leave out, and the sign of 4.31's
+# x_dd z term. Everything else as printed (simplifications of 4.2.1 included).
+def corrected_arm_inertias(side: str, r: Mapping[str, float], gamma: float, delta: float) -> dict[str, float]:
+    """Eqs. 4.13-4.19 with 4.18's Steiner term: I^beta_Forearm = I^S_zz + m r^2_{S,Elbow-Forearm}."""
+    inertias = arm_inertias(side, r, gamma, delta)
+    inertias["beta.Forearm"] = steiner(inertias["beta.Forearm"], _mass(side + "Forearm"), r["Elbow-Forearm"])
+    return inertias
+
+
+def elbow_axis_y(phi: float, gamma: float) -> float:
+    """The y component of the ElbowRoll axis (unit), ShoulderRoll phi, ElbowYaw gamma: -cos(phi) sin(gamma)."""
+    return -math.cos(phi) * math.sin(gamma)
+
+
+def corrected_arm_moment(inertias: Mapping[str, float], alpha_dd: float, beta_dd: float, phi: float,
+                         gamma: float) -> float:
+    """4.20 with the elbow's d'Alembert moment projected on y by the ElbowRoll axis' y component."""
+    i_alpha = sum(inertias[f"alpha.{p}"] for p in ARM_PARTS)
+    i_beta = inertias["beta.Forearm"] + inertias["beta.Hand"]
+    return i_alpha * -alpha_dd + i_beta * -beta_dd * elbow_axis_y(phi, gamma)
+
+
+def corrected_leg_inertias(side: str, r: Mapping[str, float]) -> dict[str, float]:
+    """Eqs. 4.21-4.29 with the Steiner terms of 4.25 (knee axis to the tibia's CoM), 4.28 and 4.29
+    (ankle axis to the ankle's and the foot's CoMs)."""
+    inertias = leg_inertias(side, r)
+    inertias["phi.Tibia"] = steiner(inertias["phi.Tibia"], _mass(side + "Tibia"), r["Knee-Tibia"])
+    inertias["psi.Ankle"] = steiner(inertias["psi.Ankle"], _mass(side + "Ankle"), r["Ankle-Ankle"])
+    inertias["psi.Foot"] = steiner(inertias["psi.Foot"], _mass(side + "Foot"), r["Ankle-Foot"])
+    return inertias
+
+
+def corrected_body_moment(mass: float, x_dd: float, z_dd: float, x_com: float, z_com: float) -> float:
+    """4.31 with the ground's sign of the x_dd term: M = m x_dd z - m z_dd x (a point mass's dL/dt)."""
+    return mass * x_dd * z_com - mass * z_dd * x_com
