@@ -1,4 +1,4 @@
-"""`naokick export DIR`: one folder for another tool: the five FMUs, nao_kick.ssp and a README.
+"""`naokick export DIR`: one folder for another tool: every FMU, nao_kick.ssp and a README.
 
 The FMUs and the SSP are `naokick build`'s (built first, or taken as they are when up to date);
 the README is written from them: the step and stop time of the SSDs, their parameter sets, the
@@ -40,8 +40,8 @@ TOOLS_AND_SETS = (
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "export", help="write the five FMUs, nao_kick.ssp and a README for another tool into one folder",
-        description="Build what is not up to date (as naokick build), then copy the five .fmu files and "
+        "export", help="write every FMU, nao_kick.ssp and a README for another tool into one folder",
+        description="Build what is not up to date (as naokick build), then copy the .fmu files and "
                     "nao_kick.ssp into DIR with a README.md for the importing tool: the step, the parameter "
                     "sets and which tool applies which, and the Python the FMUs need.")
     parser.add_argument("dir", type=Path, metavar="DIR", help="the folder to write (made if missing)")
