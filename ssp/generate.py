@@ -38,7 +38,7 @@ if (HERE.parent / "orchestrator").is_dir() and str(HERE.parent) not in sys.path:
 from fmus.kick_generator.core import KickGenerator  # noqa: E402
 from fmus.kick_generator.parameters import PARAMETER_SETS as KICK_SETS, KickParameters  # noqa: E402
 from fmus.nao_description import aldebaran, robot  # noqa: E402
-from fmus.balance_controller.core import CONTROLLED  # noqa: E402
+from fmus.balance_controller.core import CONTROLLED, SUPPORT_PITCH  # noqa: E402
 from fmus.balance_controller.parameters import OFF as BALANCE_OFF, PARAMETER_SETS as BALANCE_SETS  # noqa: E402
 from fmus.pid_antiwindup.controller import PARAMETER_SETS as PID_SETS  # noqa: E402
 from orchestrator import paths  # noqa: E402
@@ -58,6 +58,9 @@ ARM = "LShoulderPitch"                        # the support arm: commanded by th
 KICK_JOINTS = [j for j in robot.COMMANDED_JOINTS if j != ARM]
 FSR = [f"fsr.{side}.{sensor}" for side in "LR" for sensor in aldebaran.FSR_ORDER]
 PUSH_INPUTS = [f"push.force.{a}" for a in "xy"]
+# what the balance controller reads of the plant: FSRs, the torso IMU's pitch, the support leg's pitch encoders
+BALANCE_SENSORS = ([(name, "kg") for name in FSR] + [("gyro.y", "rad/s"), ("acc.x", "m/s2"), ("acc.z", "m/s2")]
+                   + [(f"q.{j}", "rad") for j in SUPPORT_PITCH])
 PUSH = {"start_time": 2.5, "duration": 0.1, "force_x": 10.0, "force_y": 0.0}
 SENSORS = ([(f"q.{j}", "rad") for j in robot.JOINT_NAMES] + [(f"acc.{a}", "m/s2") for a in "xyz"]
            + [(f"gyro.{a}", "rad/s") for a in "xyz"] + [(name, "kg") for name in FSR])
@@ -106,10 +109,11 @@ def balance_components() -> list[ComponentSpec]:
     plant = [_real(f"q_ref.{j}", "input", "rad") for j in robot.COMMANDED_JOINTS] + \
             [_real(n, "output", u) for n, u in SENSORS]
     kick = [_real(f"q_ref.{j}", "output", "rad") for j in robot.COMMANDED_JOINTS] + \
-           [ConnectorSpec("phase", "output", "Integer")]
-    torque = [_real(n, "input", u) for n, u in SENSORS] + [_real("com.x", "output", "m")]
-    balance = ([_real(f"q_ff.{j}", "input", "rad") for j in CONTROLLED] + [ConnectorSpec("phase", "input", "Integer")]
-               + [_real(n, "input", "kg") for n in FSR] + [_real("com.x", "input", "m")]
+           [ConnectorSpec("phase", "output", "Integer"), ConnectorSpec("control_enable", "output", "Boolean")]
+    torque = [_real(n, "input", u) for n, u in SENSORS] + [_real("com.x", "output", "m"), _real("com.z", "output", "m")]
+    balance = ([_real(f"q_ff.{j}", "input", "rad") for j in CONTROLLED]
+               + [ConnectorSpec("phase", "input", "Integer"), ConnectorSpec("control_enable", "input", "Boolean")]
+               + [_real(n, "input", u) for n, u in BALANCE_SENSORS] + [_real(f"com.{a}", "input", "m") for a in "xz"]
                + [_real(f"q_ref.{j}", "output", "rad") for j in CONTROLLED])
     return [ComponentSpec("nao_plant", "resources/nao_plant.fmu", plant, [f.format("nao_plant") for f in sets]),
             ComponentSpec("kick_generator", "resources/kick_generator.fmu", kick,
@@ -123,10 +127,10 @@ def balance_connections() -> list[ConnectionSpec]:
     return ([ConnectionSpec(f"kick_generator.q_ref.{j}", f"nao_plant.q_ref.{j}") for j in robot.COMMANDED_JOINTS
              if j not in CONTROLLED]
             + [ConnectionSpec(f"kick_generator.q_ref.{j}", f"balance_controller.q_ff.{j}") for j in CONTROLLED]
-            + [ConnectionSpec("kick_generator.phase", "balance_controller.phase")]
+            + [ConnectionSpec(f"kick_generator.{n}", f"balance_controller.{n}") for n in ("phase", "control_enable")]
             + [ConnectionSpec(f"nao_plant.{n}", f"torque_model.{n}") for n, _ in SENSORS]
-            + [ConnectionSpec(f"nao_plant.{n}", f"balance_controller.{n}") for n in FSR]
-            + [ConnectionSpec("torque_model.com.x", "balance_controller.com.x")]
+            + [ConnectionSpec(f"nao_plant.{n}", f"balance_controller.{n}") for n, _ in BALANCE_SENSORS]
+            + [ConnectionSpec(f"torque_model.com.{a}", f"balance_controller.com.{a}") for a in "xz"]
             + [ConnectionSpec(f"balance_controller.q_ref.{j}", f"nao_plant.q_ref.{j}") for j in CONTROLLED])
 
 

@@ -36,7 +36,7 @@ import numpy as np
 from ..fmu_runtime.state_fields import StateReader, plain
 from ..nao_description import aldebaran, robot
 from .design import Gains, design
-from .parameters import LEG_PITCH_STIFFNESS, MASS, STEP, BalanceParameters
+from .parameters import FOOT_FRONT, FOOT_REAR, LEG_PITCH_STIFFNESS, MASS, STEP, BalanceParameters
 
 SUPPORT_LEG = ("LHipRoll", "LHipPitch", "LAnklePitch", "LAnkleRoll")
 ARMS = ("LShoulderPitch", "LShoulderRoll", "RShoulderPitch", "RShoulderRoll")
@@ -44,8 +44,13 @@ CONTROLLED = SUPPORT_LEG + ARMS
 FSR = tuple(f"fsr.{side}.{sensor}" for side in "LR" for sensor in aldebaran.FSR_ORDER)
 SINGLE_SUPPORT_PHASES = (2, 3, 4)
 MIN_LEFT_LOAD = 1.0                  # kg on the left FSRs for a CoP (the robot weighs 5.08)
-INPUTS = (*(f"q_ff.{j}" for j in CONTROLLED), "phase", *FSR, "com.x")
-OUTPUTS = (*(f"q_ref.{j}" for j in CONTROLLED), "capture_point.x", "cop.x", "cop.y", "single_support")
+SUPPORT_PITCH = ("LHipPitch", "LKneePitch", "LAnklePitch")   # the torso's pitch over the flat foot: minus their sum
+IMU = ("gyro.y", "acc.x", "acc.z")
+INPUTS = (*(f"q_ff.{j}" for j in CONTROLLED), "phase", "control_enable", *FSR, *IMU,
+          *(f"q.{j}" for j in SUPPORT_PITCH), "com.x", "com.z")
+ANKLE_HEIGHT = 0.04519               # m, the ankle frame's origin over the sole
+EDGE = 0.003                         # m: a CoP this close to an FSR row is at the foot's edge
+OUTPUTS = (*(f"q_ref.{j}" for j in CONTROLLED), "capture_point.x", "cop.x", "cop.y", "foot_tilt", "single_support")
 _LEFT = [aldebaran.FSR_POSITIONS["L"][s] for s in aldebaran.FSR_ORDER]
 COP_PER_RAD = LEG_PITCH_STIFFNESS / (MASS * aldebaran.G)   # m of CoP per rad of ankle target offset
 
@@ -82,10 +87,12 @@ class BalanceController:
         self.estimate = np.zeros(2)              # CoM x, x' (LIPM), ankle frame
         self.started = False                     # the estimator has its first measurement
         self.previous_cop = 0.0                  # m, the CoP of the step before (the estimator's input)
+        self.torso_pitch = 0.0                   # rad, the torso's pitch in the world (IMU)
+        self.previous_tilt = 0.0                 # rad, the foot's pitch in the world at the step before
         self.offsets = {"ankle_pitch": 0.0, "ankle_roll": 0.0, "hip_pitch": 0.0, "arm_pitch": 0.0}
         self.ticks = 0
         self._outputs = {**{f"q_ref.{j}": float(v) for j, v in start.items()}, "capture_point.x": 0.0,
-                         "cop.x": 0.0, "cop.y": 0.0, "single_support": False}
+                         "cop.x": 0.0, "cop.y": 0.0, "foot_tilt": 0.0, "single_support": False}
 
     @property
     def time(self) -> float:
@@ -114,7 +121,9 @@ class BalanceController:
         phase = inputs["phase"]
         if isinstance(phase, bool) or not isinstance(phase, (int, np.integer)) or not 0 <= phase <= 5:
             raise ValueError(f"balance_controller: input phase = {phase!r} is not a kick phase 0-5")
-        for name in (*FSR, "com.x"):
+        if inputs["control_enable"] not in (True, False):
+            raise ValueError(f"balance_controller: input control_enable = {inputs['control_enable']!r} is not a Boolean")
+        for name in (*FSR, *IMU, *(f"q.{j}" for j in SUPPORT_PITCH), "com.x", "com.z"):
             value = inputs[name]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"balance_controller: input {name} = {value!r} is not a finite number")
@@ -127,27 +136,48 @@ class BalanceController:
         single = (u["phase"] in SINGLE_SUPPORT_PHASES and load >= MIN_LEFT_LOAD
                   and sum(u[f"fsr.R.{s}"] for s in aldebaran.FSR_ORDER) < p.single_support_load)
 
-        # LIPM Kalman filter (predictor form): the com.x and the CoP of the same instant
+        # the foot's tilt: the torso's pitch from the IMU (gyro, corrected towards the accelerometer's
+        # gravity direction with time constant tilt_time) less its pitch over a flat foot (encoders)
+        gravity_pitch = math.atan2(-u["acc.x"], u["acc.z"])
         if not self.started:
-            self.estimate = np.array([u["com.x"], 0.0])
+            self.torso_pitch = gravity_pitch
+        blend = p.tilt_time / (p.tilt_time + h)
+        self.torso_pitch = blend * (self.torso_pitch + h * u["gyro.y"]) + (1.0 - blend) * gravity_pitch
+        tilt = self.torso_pitch + sum(u[f"q.{j}"] for j in SUPPORT_PITCH) if p.tilt_correction else 0.0
+        # the kinematic CoM (flat foot) turned by the tilt of the instant it belongs to (the step before):
+        # its horizontal distance from the ankle in the world
+        com = u["com.x"] * math.cos(self.previous_tilt) + u["com.z"] * math.sin(self.previous_tilt)
+        # LIPM Kalman filter (predictor form): the CoM and the CoP of the same instant
+        if not self.started:
+            self.estimate = np.array([com, 0.0])
             self.started = True
-        residual = u["com.x"] - self.estimate[0]
+        residual = com - self.estimate[0]
         self.estimate = g.A @ self.estimate + g.B[:, 0] * self.previous_cop + g.L[:, 0] * residual
-        self.previous_cop = cop_x if load >= MIN_LEFT_LOAD else float(self.estimate[0])
+        self.previous_cop = (cop_x * math.cos(tilt) - ANKLE_HEIGHT * math.sin(tilt) if load >= MIN_LEFT_LOAD
+                             else float(self.estimate[0]))
+        self.previous_tilt = tilt
         capture = float(self.estimate[0] + self.estimate[1] / g.omega)
 
         off = self.offsets
         decay = h / p.return_time
         if p.enabled and single:
             beyond = capture - _clip(capture, p.capture_rear, p.capture_front)
-            if beyond != 0.0:          # a push: the LQR drives the CoP towards the edge
+            if beyond != 0.0:          # a push: the LQR drives the CoP after the capture point
                 rate = -float(g.K[0, 0] * beyond + g.K[0, 1] * off["ankle_pitch"])
-            else:                      # safe: yield to CoP peaks beyond the soft limits
-                rate = -p.admittance_gain * (cop_x - _clip(cop_x, p.cop_rear, p.cop_front)) \
-                    - off["ankle_pitch"] / p.return_time
+                # at an edge the CoP can go no further: more would only tip the foot (anti-windup)
+                if p.edge_hold and ((rate > 0.0 and cop_x >= FOOT_FRONT - EDGE) or (rate < 0.0 and cop_x <= FOOT_REAR + EDGE)):
+                    rate = 0.0
+            else:                      # caught: the offset returns slowly
+                rate = -off["ankle_pitch"] / p.return_time
+                if u["control_enable"] or not p.admittance_window:
+                    # the kick's own CoP peaks come in its control window: the ankle yields to a CoP
+                    # beyond the soft limits, never nearer than capture_margin to the capture point
+                    front = max(p.cop_front, capture + p.capture_margin)
+                    rear = min(p.cop_rear, capture - p.capture_margin)
+                    rate -= p.admittance_gain * (cop_x - _clip(cop_x, rear, front))
             off["ankle_pitch"] = _clip(off["ankle_pitch"] + h * rate, -p.ankle_limit, p.ankle_limit)
             # roll: a larger AnkleRoll target moves the CoP to -y
-            roll_rate = p.admittance_gain * (cop_y - _clip(cop_y, p.cop_right, p.cop_left))
+            roll_rate = p.roll_gain * (cop_y - _clip(cop_y, p.cop_right, p.cop_left))
             off["ankle_roll"] = _clip(off["ankle_roll"] + h * roll_rate - decay * off["ankle_roll"],
                                       -p.ankle_limit, p.ankle_limit)
             off["hip_pitch"] += h * p.hip_gain * beyond / p.return_time - decay * off["hip_pitch"]
@@ -164,15 +194,18 @@ class BalanceController:
             targets["LShoulderPitch"] += off["arm_pitch"]
             targets["RShoulderPitch"] += off["arm_pitch"]
         self._outputs = {**{f"q_ref.{j}": _clip(v, *self._limits[j]) for j, v in targets.items()},
-                         "capture_point.x": capture, "cop.x": cop_x, "cop.y": cop_y, "single_support": single}
+                         "capture_point.x": capture, "cop.x": cop_x, "cop.y": cop_y, "foot_tilt": tilt,
+                         "single_support": single}
         self.ticks += 1
 
     # --- state: the estimate, the offsets, the outputs -------------------------------------------
-    STATE_KEYS = ("parameters", "estimate", "started", "previous_cop", "offsets", "ticks", "outputs")
+    STATE_KEYS = ("parameters", "estimate", "started", "previous_cop", "torso_pitch", "previous_tilt", "offsets",
+                  "ticks", "outputs")
 
     def get_state(self) -> dict[str, Any]:
         return {"parameters": dict(self._parameters_data), "estimate": self.estimate.copy(), "started": self.started,
-                "previous_cop": self.previous_cop, "offsets": dict(self.offsets), "ticks": self.ticks,
+                "previous_cop": self.previous_cop, "torso_pitch": self.torso_pitch, "previous_tilt": self.previous_tilt,
+                "offsets": dict(self.offsets), "ticks": self.ticks,
                 "outputs": dict(self._outputs)}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
@@ -183,6 +216,7 @@ class BalanceController:
         estimate = fields.array("estimate", (2,), finite=True)
         started = fields.boolean("started")
         previous_cop = fields.real("previous_cop")
+        torso_pitch, previous_tilt = fields.real("torso_pitch"), fields.real("previous_tilt")
         offsets = fields.reals("offsets", tuple(self.offsets))
         ticks = fields.integer("ticks", low=0)
         out = fields.section("outputs", OUTPUTS)
@@ -192,7 +226,8 @@ class BalanceController:
             if not low <= outputs[f"q_ref.{j}"] <= high:
                 raise out.error(f"state.outputs.q_ref.{j} = {outputs[f'q_ref.{j}']!r} rad is outside the joint "
                                 f"limits [{low!r}, {high!r}] rad")
-        outputs.update({name: out.real(name) for name in ("capture_point.x", "cop.x", "cop.y")})
+        outputs.update({name: out.real(name) for name in ("capture_point.x", "cop.x", "cop.y", "foot_tilt")})
         outputs["single_support"] = out.boolean("single_support")
         self.estimate, self.started, self.previous_cop = estimate, started, previous_cop
+        self.torso_pitch, self.previous_tilt = torso_pitch, previous_tilt
         self.offsets, self.ticks, self._outputs = offsets, ticks, outputs

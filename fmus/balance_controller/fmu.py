@@ -5,11 +5,14 @@ from dataclasses import asdict
 from ..fmu_runtime.errors import InputError, ParameterError
 from ..fmu_runtime.slave import ContractSlave
 from ..nao_description import robot
-from .core import CONTROLLED, FSR, BalanceController
+from .core import CONTROLLED, FSR, SUPPORT_PITCH, BalanceController
 from .parameters import PARAMETER_SETS, BalanceParameters, parameter_fields
 
 ZMP_RANGE = 10.0        # m: |com.x| accepted (the torque model's estimates stay within it)
 FSR_RANGE = (-5.0, 10.0)   # kg: an FSR reading with any of the plant's offsets and noise
+ACC_RANGE = 16.0 * 9.81    # m/s2, the widest MEMS accelerometer
+GYRO_RANGE = 35.0          # rad/s, the widest MEMS gyroscope (2000 deg/s)
+ENCODER_MARGIN = 0.5       # rad an encoder may read past its joint limit (soft limits)
 
 
 class BalanceControllerSlave(ContractSlave):
@@ -26,18 +29,33 @@ class BalanceControllerSlave(ContractSlave):
         self.add_parameters(parameter_fields(), "parameters")
         kick_ready = robot.keyframe_pose("kick-ready")
         self.inputs: dict = {f"q_ff.{j}": kick_ready[j] for j in CONTROLLED}
-        self.inputs.update({"phase": 0, "com.x": 0.0, **{name: 0.0 for name in FSR}})
+        self.inputs.update({"phase": 0, "control_enable": False, "com.x": 0.0, "com.z": 0.2, "gyro.y": 0.0,
+                            "acc.x": 0.0, "acc.z": 9.81, **{name: 0.0 for name in FSR},
+                            **{f"q.{j}": kick_ready[j] for j in SUPPORT_PITCH}})
         for j in CONTROLLED:
             low, high = robot.JOINT_LIMITS[j]
             self.add_real(f"q_ff.{j}", "input", f"The kick generator's {j} target", unit="rad",
                           start=kick_ready[j], min=low, max=high, **self._io(f"q_ff.{j}"))
         self.add_integer("phase", "input", "The kick generator's phase (0 stand ... 5 done)", start=0, min=0, max=5,
                          **self._io("phase"))
+        self.add_boolean("control_enable", "input", "The kick generator's control window (the kick's 300 ms)",
+                         start=False, **self._io("control_enable"))
+        for name, unit, text, limit in (("gyro.y", "rad/s", "Torso gyroscope y", GYRO_RANGE),
+                                        ("acc.x", "m/s2", "Torso accelerometer x", ACC_RANGE),
+                                        ("acc.z", "m/s2", "Torso accelerometer z", ACC_RANGE)):
+            self.add_real(name, "input", text, unit=unit, start=self.inputs[name], min=-limit, max=limit,
+                          **self._io(name))
+        for j in SUPPORT_PITCH:
+            low, high = robot.JOINT_LIMITS[j]
+            self.add_real(f"q.{j}", "input", f"Encoder angle of {j}", unit="rad", start=kick_ready[j],
+                          min=low - ENCODER_MARGIN, max=high + ENCODER_MARGIN, **self._io(f"q.{j}"))
         for name in FSR:
             self.add_real(name, "input", f"Foot pressure sensor {name[4:]} (NAOqi kg)", unit="kg", start=0.0,
                           min=FSR_RANGE[0], max=FSR_RANGE[1], **self._io(name))
         self.add_real("com.x", "input", "Kinematic CoM x in the support-ankle frame (the torque model's)", unit="m",
                       start=0.0, min=-ZMP_RANGE, max=ZMP_RANGE, **self._io("com.x"))
+        self.add_real("com.z", "input", "Kinematic CoM z in the support-ankle frame (the torque model's)", unit="m",
+                      start=0.2, min=-ZMP_RANGE, max=ZMP_RANGE, **self._io("com.z"))
         for j in CONTROLLED:
             self.add_real(f"q_ref.{j}", "output", f"{j} target: the feed-forward plus the balance offset", unit="rad",
                           getter=lambda n=f"q_ref.{j}": self.core.outputs()[n])
@@ -47,6 +65,8 @@ class BalanceControllerSlave(ContractSlave):
                       getter=lambda: self.core.outputs()["cop.x"])
         self.add_real("cop.y", "output", "Left-foot CoP y from its FSRs, ankle frame", unit="m",
                       getter=lambda: self.core.outputs()["cop.y"])
+        self.add_real("foot_tilt", "output", "The support foot's pitch in the world (IMU less encoders; 0 without "
+                      "tilt_correction)", unit="rad", getter=lambda: self.core.outputs()["foot_tilt"])
         self.add_boolean("single_support", "output", "Standing on the left foot in the kick (control acts)",
                          getter=lambda: self.core.outputs()["single_support"])
 

@@ -34,20 +34,30 @@ class BalanceParameters:
     # estimator (Kalman filter on the LIPM)
     process_noise: float = _p(1.0, "m/s2", "Kalman: std of the unmodelled CoM acceleration", 1e-3, 100.0)
     measurement_noise: float = _p(0.0005, "m", "Kalman: std of the kinematic CoM's error", 1e-5, 0.1)
+    tilt_correction: bool = field(default=False, metadata={"description": "Turn the kinematic CoM and the CoP by the foot's "
+                                                                   "tilt (IMU less encoders); false: the foot is flat"})
+    tilt_time: float = _p(0.5, "s", "Time constant of the torso pitch's gyro-accelerometer blend", 0.01, 100.0)
     # CoP limiter (admittance) while the capture point is safe
     cop_front: float = _p(0.035, "m", "Soft front CoP limit: beyond it the ankle yields (ankle frame)",
                           0.0, FOOT_FRONT)
     cop_rear: float = _p(-0.025, "m", "Soft rear CoP limit (ankle frame)", FOOT_REAR, 0.0)
     cop_left: float = _p(0.02, "m", "Soft outer (left) CoP limit (ankle frame)", 0.0, FOOT_LEFT)
     cop_right: float = _p(-0.015, "m", "Soft inner (right) CoP limit (ankle frame)", FOOT_RIGHT, 0.0)
+    admittance_window: bool = field(default=False, metadata={"description": "The ankle yields only in the kick's "
+                                                                           "control window (control_enable); false: always"})
     admittance_gain: float = _p(100.0, "rad/(m.s)", "Ankle target rate per metre of CoP beyond its soft limit",
                                 0.0, 1000.0)
+    roll_gain: float = _p(100.0, "rad/(m.s)", "Ankle roll target rate per metre of CoP y beyond its soft limits",
+                          0.0, 1000.0)
     # capture-point feedback while it is not
     capture_front: float = _p(0.04, "m", "Front edge of the safe capture-point band (ankle frame)", 0.0, FOOT_FRONT)
     capture_rear: float = _p(-0.01, "m", "Rear edge of the safe capture-point band", FOOT_REAR, 0.0)
+    capture_margin: float = _p(0.02, "m", "The ankle yields no closer than this to the capture point", 0.0, 0.1)
     weight_capture: float = _p(1.0, "1/m2", "LQR weight of the capture point beyond its band", 0.0, 1e6)
     weight_offset: float = _p(0.01, "1/rad2", "LQR weight of the ankle offset", 1e-9, 1e6)
     weight_rate: float = _p(0.001, "s2/rad2", "LQR weight of the ankle offset's rate", 1e-9, 1e6)
+    edge_hold: bool = field(default=False, metadata={"description": "The LQR stops driving the CoP at a foot edge "
+                                                                   "(anti-windup); false: it goes on"})
     return_time: float = _p(0.15, "s", "Time constant of the offsets' return to the feed-forward", 0.01, 10.0)
     ankle_limit: float = _p(0.3, "rad", "Largest ankle offset (pitch and roll)", 0.0, 1.0)
     # hip strategy and arms: from the capture point beyond its band
@@ -61,9 +71,9 @@ class BalanceParameters:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if f.name == "enabled":
+            if f.name in ("enabled", "tilt_correction", "admittance_window", "edge_hold"):
                 if not isinstance(value, bool):
-                    raise ValueError(f"balance_controller: parameter enabled = {value!r} is not a Boolean")
+                    raise ValueError(f"balance_controller: parameter {f.name} = {value!r} is not a Boolean")
                 continue
             low, high, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):

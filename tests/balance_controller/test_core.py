@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fmus.balance_controller.core import CONTROLLED, FSR, INPUTS, BalanceController, left_cop
+from fmus.balance_controller.core import CONTROLLED, FSR, INPUTS, SUPPORT_PITCH, BalanceController, left_cop
 from fmus.balance_controller.parameters import OFF, PARAMETER_SETS, BalanceParameters
 from fmus.nao_description import aldebaran as A
 from fmus.nao_description import robot
@@ -14,8 +14,13 @@ READY = robot.keyframe_pose("kick-ready")
 H = 0.01
 
 
-def inputs(phase=2, fsr_left=(1.27, 1.27, 1.27, 1.27), fsr_right=(0.0,) * 4, com_x=0.0, **q):
+def inputs(phase=2, fsr_left=(1.27, 1.27, 1.27, 1.27), fsr_right=(0.0,) * 4, com_x=0.0, enable=False,
+           torso_pitch=0.0, **q):
+    """Standing still on the left foot in the kick-ready pose; the IMU sees the torso pitched by torso_pitch."""
     values = {f"q_ff.{j}": q.get(j, READY[j]) for j in CONTROLLED}
+    values.update({f"q.{j}": READY[j] for j in SUPPORT_PITCH})
+    values.update({"gyro.y": 0.0, "acc.x": -A.G * math.sin(torso_pitch), "acc.z": A.G * math.cos(torso_pitch),
+                   "control_enable": enable, "com.z": 0.216})
     values.update(dict(zip([f for f in FSR if f.startswith("fsr.L")], fsr_left)))
     values.update(dict(zip([f for f in FSR if f.startswith("fsr.R")], fsr_right)))
     values.update({"phase": phase, "com.x": com_x})
@@ -133,4 +138,36 @@ def test_bad_parameters_are_refused_naming_them(field, value, message):
 
 
 def test_the_inputs_are_what_a_nao_measures_or_is_told():
-    assert set(INPUTS) == ({f"q_ff.{j}" for j in CONTROLLED} | {"phase", "com.x"} | set(FSR))
+    assert set(INPUTS) == ({f"q_ff.{j}" for j in CONTROLLED} | {"phase", "control_enable", "com.x", "com.z"} | set(FSR)
+                           | {"gyro.y", "acc.x", "acc.z"} | {f"q.{j}" for j in SUPPORT_PITCH})
+
+
+def test_in_its_window_only_the_ankle_yields_with_admittance_window():
+    p = BalanceParameters(admittance_window=True)
+    ctrl = BalanceController(p, inputs())
+    ctrl.step(inputs(fsr_left=(2.0, 2.0, 0.0, 0.0)))                     # outside the window: no yield
+    assert ctrl.outputs()["q_ref.LAnklePitch"] == READY["LAnklePitch"]
+    ctrl.step(inputs(fsr_left=(2.0, 2.0, 0.0, 0.0), enable=True))
+    assert ctrl.outputs()["q_ref.LAnklePitch"] == pytest.approx(
+        READY["LAnklePitch"] - H * p.admittance_gain * (0.07025 - p.cop_front), abs=1e-15)
+
+
+def test_the_ankle_never_yields_closer_than_the_margin_to_the_capture_point():
+    p = PARAMETER_SETS["simulation"]
+    ctrl = BalanceController(p, inputs())
+    ctrl.step(inputs(com_x=0.03, fsr_left=(2.0, 2.0, 0.0, 0.0)))        # the capture point at 30 mm, in its band
+    capture = ctrl.outputs()["capture_point.x"]
+    assert p.capture_rear < capture < p.capture_front
+    limit = capture + p.capture_margin                                    # 50 mm, beyond the 35 mm soft limit
+    assert ctrl.outputs()["q_ref.LAnklePitch"] == pytest.approx(
+        READY["LAnklePitch"] - H * p.admittance_gain * (0.07025 - limit), abs=1e-12)
+
+
+def test_the_foot_tilt_is_the_imus_torso_pitch_less_the_encoders():
+    ctrl = BalanceController(BalanceParameters(tilt_correction=True, tilt_time=0.01, measurement_noise=1e-5), inputs())
+    for _ in range(200):                     # the IMU says the torso leans back 0.1 rad over the flat-foot pose
+        ctrl.step(inputs(torso_pitch=-0.1))
+    assert ctrl.outputs()["foot_tilt"] == pytest.approx(-0.1, abs=1e-9)
+    # the kinematic CoM (0, 0.216) of the foot frame is then 21.6 mm behind the ankle in the world
+    assert ctrl.estimate[0] == pytest.approx(0.216 * math.sin(-0.1), abs=2e-4)    # the filter trusts it
+    assert BalanceController(PARAMETER_SETS["simulation"], inputs()).outputs()["foot_tilt"] == 0.0

@@ -131,8 +131,10 @@ def test_the_balance_variants_put_the_controller_between_kick_and_plant():
         assert (f"kick_generator.q_ref.{j}", f"balance_controller.q_ff.{j}") in wires
         assert (f"balance_controller.q_ref.{j}", f"nao_plant.q_ref.{j}") in wires
         assert (f"kick_generator.q_ref.{j}", f"nao_plant.q_ref.{j}") not in wires
-    assert ("torque_model.com.x", "balance_controller.com.x") in wires
-    assert ("kick_generator.phase", "balance_controller.phase") in wires
+    for source, end in (("torque_model.com.x", "com.x"), ("torque_model.com.z", "com.z"), ("kick_generator.phase", "phase"),
+                        ("kick_generator.control_enable", "control_enable"), ("nao_plant.gyro.y", "gyro.y"),
+                        ("nao_plant.fsr.L.FL", "fsr.L.FL"), ("nao_plant.q.LKneePitch", "q.LKneePitch")):
+        assert (source, f"balance_controller.{end}") in wires
     for name in SETS:
         values = {k: v.value for k, v in variant.components["balance_controller"].parameter_sets[name].items()}
         assert values["enabled"] is (not name.endswith("-nocontrol"))
