@@ -44,7 +44,7 @@ def register(subparsers) -> None:
     parser.add_argument("--ssp", type=Path, help="a .ssp file, an unpacked SSP folder or one .ssd file "
                                                   "(default: the project's build/nao_kick.ssp)")
     parser.add_argument("--variant", metavar="NAME", help="another system description in the SSP, NAME.ssd "
-                                                          "(the project has: arm_passthrough)")
+                                                          "(the project has: arm_passthrough, push, balance, balance_push)")
     parser.add_argument("--set", dest="sets", action="append", metavar="NAME",
                         help="parameter set (default: the SSD's first, 'reality' for the project); repeat for "
                              "several, or 'all'")
