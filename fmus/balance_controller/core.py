@@ -4,24 +4,25 @@
     ctrl.step({"q_ff.LAnklePitch": ..., "phase": 2, "fsr.L.FL": ..., "com.x": ..., ...})
     ctrl.outputs()      # {"q_ref.LAnklePitch": rad, ..., "capture_point.x": m, "cop.x": m, ...}
 
-Every 10 ms, from what a NAO measures (its left FSRs, its right FSRs for the contact, the kinematic
-CoM of the torque model) and the kick generator's targets and phase:
+Every 10 ms, from what a NAO measures (its FSRs, torso IMU, support-leg encoders, the torque
+model's kinematic CoM) and the kick generator's targets, phase and control window:
 
 1. the CoP of the left foot from its four FSRs (sum F_i r_i / sum F_i; in single support it is the
    ZMP), and single support: phases 2-4 (wind-up, kick, recover) with the right foot unloaded;
 2. the CoM state (x, x') from a Kalman filter on the LIPM (design.py), driven by the measured CoP
-   and corrected by the kinematic CoM; the capture point xi = x + x'/omega;
+   and corrected by the kinematic CoM (with tilt_correction both first turned by the foot's tilt:
+   the IMU's torso pitch less the encoders'); the capture point xi = x + x'/omega;
 3. in single support, the support ankle's pitch target moves by an offset a:
-   - while xi is inside its safe band (the robot can be caught with the CoP inside the foot), the
-     ankle yields when the CoP passes a soft limit: a' = -admittance_gain (p - clip(p)) - a / T.
-     This caps the kick's CoP peaks: the reaction of the kicking leg is absorbed by a small
-     forward lean instead of tipping the foot about its toe;
-   - while xi is outside the band (a push), the LQR of design.py drives the CoP to the edge
-     the capture point runs to: a' = -K (xi - clip(xi), a);
-   laterally the ankle roll yields the same way to the CoP's y soft limits; the support hip pitch
+   - while xi is inside its safe band, the ankle yields to a CoP beyond its soft limits, never
+     nearer than capture_margin to xi: a' = -admittance_gain (p - clip(p)) - a / return_time
+     (with admittance_window only in the kick's control window). The kick's reaction and a
+     push's energy go into a small lean instead of tipping the foot and springing back;
+   - while xi is outside the band (a push), the LQR of design.py drives the CoP after it:
+     a' = -K (xi - clip(xi), a) (with edge_hold not past a foot edge);
+   laterally the ankle roll yields to the CoP's y soft limits (roll_gain); the support hip pitch
    and both shoulder pitches add hip_gain and arm_gain times the capture point beyond its band;
-4. every offset returns to 0 with time constant T outside single support; targets stay within
-   the joint limits.
+4. every offset returns to 0 with return_time outside single support; targets stay within the
+   joint limits.
 Outputs change in the step only: the targets of the step from t_k come from the inputs at t_(k-1).
 """
 
