@@ -5,14 +5,10 @@ from dataclasses import asdict
 from ..fmu_runtime.errors import InputError, ParameterError
 from ..fmu_runtime.slave import ContractSlave
 from ..nao_description import robot
+from ..nao_description import signal_ranges as ranges
 from .core import CONTROLLED, FSR, SUPPORT_PITCH, BalanceController
 from .parameters import PARAMETER_SETS, BalanceParameters, parameter_fields
 
-ZMP_RANGE = 10.0        # m: |com.x| accepted (the torque model's estimates stay within it)
-FSR_RANGE = (-5.0, 10.0)   # kg: an FSR reading with any of the plant's offsets and noise
-ACC_RANGE = 16.0 * 9.81    # m/s2, the widest MEMS accelerometer
-GYRO_RANGE = 35.0          # rad/s, the widest MEMS gyroscope (2000 deg/s)
-ENCODER_MARGIN = 0.5       # rad an encoder may read past its joint limit (soft limits)
 
 
 class BalanceControllerSlave(ContractSlave):
@@ -40,24 +36,27 @@ class BalanceControllerSlave(ContractSlave):
                          **self._io("phase"))
         self.add_boolean("control_enable", "input", "The kick generator's control window (the kick's 300 ms)",
                          start=False, **self._io("control_enable"))
-        for name, unit, text, limit in (("gyro.y", "rad/s", "Torso gyroscope y", GYRO_RANGE),
-                                        ("acc.x", "m/s2", "Torso accelerometer x", ACC_RANGE),
-                                        ("acc.z", "m/s2", "Torso accelerometer z", ACC_RANGE)):
-            self.add_real(name, "input", text, unit=unit, start=self.inputs[name], min=-limit, max=limit,
+        # the ranges of the plant's outputs (nao_description.signal_ranges): whatever it gives is taken
+        for name, unit, text, (low, high) in (("gyro.y", "rad/s", "Torso gyroscope y", ranges.gyro_range()),
+                                              ("acc.x", "m/s2", "Torso accelerometer x", ranges.acc_range()),
+                                              ("acc.z", "m/s2", "Torso accelerometer z", ranges.acc_range())):
+            self.add_real(name, "input", text, unit=unit, start=self.inputs[name], min=low, max=high,
                           **self._io(name))
         for j in SUPPORT_PITCH:
-            low, high = robot.JOINT_LIMITS[j]
+            low, high = ranges.encoder_range(j)
             self.add_real(f"q.{j}", "input", f"Encoder angle of {j}", unit="rad", start=kick_ready[j],
-                          min=low - ENCODER_MARGIN, max=high + ENCODER_MARGIN, **self._io(f"q.{j}"))
+                          min=low, max=high, **self._io(f"q.{j}"))
         for name in FSR:
             self.add_real(name, "input", f"Foot pressure sensor {name[4:]} (NAOqi kg)", unit="kg", start=0.0,
-                          min=FSR_RANGE[0], max=FSR_RANGE[1], **self._io(name))
+                          min=ranges.fsr_range()[0], max=ranges.fsr_range()[1], **self._io(name))
         self.add_real("com.x", "input", "Kinematic CoM x in the support-ankle frame (the torque model's)", unit="m",
-                      start=0.0, min=-ZMP_RANGE, max=ZMP_RANGE, **self._io("com.x"))
+                      start=0.0, min=-ranges.COM_LIMIT, max=ranges.COM_LIMIT, **self._io("com.x"))
         self.add_real("com.z", "input", "Kinematic CoM z in the support-ankle frame (the torque model's)", unit="m",
-                      start=0.2, min=-ZMP_RANGE, max=ZMP_RANGE, **self._io("com.z"))
+                      start=0.2, min=-ranges.COM_LIMIT, max=ranges.COM_LIMIT, **self._io("com.z"))
         for j in CONTROLLED:
-            self.add_real(f"q_ref.{j}", "output", f"{j} target: the feed-forward plus the balance offset", unit="rad",
+            low, high = robot.JOINT_LIMITS[j]
+            self.add_real(f"q_ref.{j}", "output", f"{j} target: the feed-forward plus the balance offset, within "
+                          "the joint limits", unit="rad", min=low, max=high,
                           getter=lambda n=f"q_ref.{j}": self.core.outputs()[n])
         self.add_real("capture_point.x", "output", "Estimated capture point x (LIPM), support-ankle frame", unit="m",
                       getter=lambda: self.core.outputs()["capture_point.x"])

@@ -38,6 +38,10 @@ ENCODER_MARGIN = ENCODER_OVERSHOOT + 0.05          # rad past a limit an encoder
 # cart-table ZMP; the thesis model's 0.6 m). Farther is no robot's ZMP: the torque model then
 # refuses the step.
 ZMP_ESTIMATE_LIMIT = 10.0                          # m
+# The CoM from the measured angles (torque_model's com.x, com.z, the balance controller's input):
+# a weighted mean of the links' positions with the support foot flat, within the robot's size
+# (0.6 m from the ankle) of the ankle.
+COM_LIMIT = 1.0                                    # m
 
 
 def encoder_range(joint: str) -> tuple[float, float]:
@@ -62,3 +66,7 @@ def fsr_range() -> tuple[float, float]:
 
 def zmp_range() -> tuple[float, float]:
     return -ZMP_ESTIMATE_LIMIT, ZMP_ESTIMATE_LIMIT
+
+
+def com_range() -> tuple[float, float]:
+    return -COM_LIMIT, COM_LIMIT

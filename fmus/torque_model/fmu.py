@@ -58,8 +58,10 @@ class TorqueModelSlave(ContractSlave):
         for name in OUTPUT_NAMES:
             unit, text = OUTPUT_TEXT[name]
             zmp = name.startswith("zmp.")
-            low, high = ranges.zmp_range() if zmp else (None, None)
-            self.add_real(name, "output", text + (ZMP_TEXT if zmp else ""), unit=unit, min=low, max=high,
+            com = name.startswith("com.")
+            low, high = ranges.zmp_range() if zmp else (ranges.com_range() if com else (None, None))
+            extra = ZMP_TEXT if zmp else (f", within +-{ranges.COM_LIMIT:g} m" if com else "")
+            self.add_real(name, "output", text + extra, unit=unit, min=low, max=high,
                           getter=lambda n=name: self.values[n])
 
     def _add_input(self, name: str, unit: str, description: str, limits: tuple[float, float]) -> None:

@@ -15,7 +15,8 @@ from orchestrator.ssd_reader import read_ssd
 from ssp import generate
 
 SSP = Path(generate.__file__).parent
-NAMES = ("nao_plant", "kick_generator", "torque_model", "pid_antiwindup", "arm_passthrough")
+NAMES = ("nao_plant", "kick_generator", "torque_model", "pid_antiwindup", "arm_passthrough", "push_source",
+         "balance_controller")
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +41,8 @@ def test_every_number_an_fmu_takes_declares_a_finite_range(variables):
                     assert low <= float(v.start) <= high, (fmu, v.name, v.start)
 
 
-@pytest.mark.parametrize("ssd", ["SystemStructure.ssd", "arm_passthrough.ssd"])
+@pytest.mark.parametrize("ssd", ["SystemStructure.ssd", "arm_passthrough.ssd", "push.ssd", "balance.ssd",
+                                 "balance_push.ssd"])
 def test_every_connection_feeds_an_input_from_an_output_within_its_range(variables, ssd):
     system = read_ssd(SSP / ssd)
     fmu_of = {c.name: Path(c.source).stem for c in system.components.values()}
@@ -56,4 +58,7 @@ def test_every_connection_feeds_an_input_from_an_output_within_its_range(variabl
         assert target_low <= low and high <= target_high, (
             f"{connection.start} in [{low}, {high}] feeds {connection.end} in [{target_low}, {target_high}]")
         checked += 1
-    assert checked == {"SystemStructure.ssd": 23 + 38 + 2, "arm_passthrough.ssd": 23 + 38 + 2}[ssd]
+    # balance: 15 kick -> plant, 8 kick -> controller, 38 plant -> torque model, 14 plant -> controller (FSRs,
+    # IMU pitch, support-leg encoders), 2 torque model -> controller, 8 controller -> plant; push: + 2
+    assert checked == {"SystemStructure.ssd": 23 + 38 + 2, "arm_passthrough.ssd": 23 + 38 + 2, "push.ssd": 23 + 38 + 4,
+                       "balance.ssd": 15 + 8 + 38 + 14 + 2 + 8, "balance_push.ssd": 15 + 8 + 38 + 14 + 2 + 8 + 2}[ssd]
