@@ -23,6 +23,8 @@ SETTINGS = {
     "torque_model": {"acc.x": 0.4, "q.LShoulderPitch": 1.0, "fsr.L.FL": 0.3},
     "arm_passthrough": {"u_ff": 1.2},
     "kick_generator": {"stand_duration": 0.0},
+    "push_source": {"start_time": 0.1, "duration": 0.3, "force_x": 15.0, "force_y": -4.0},
+    "balance_controller": {"cop_front": 0.03, "phase": 2, "fsr.L.FL": 2.0, "fsr.L.FR": 2.0, "com.x": 0.05},
 }
 
 
