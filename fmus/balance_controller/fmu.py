@@ -17,7 +17,7 @@ class BalanceControllerSlave(ContractSlave):
                    "support ankle yields to CoP peaks while it is safe and drives the CoP to the edge (LQR) when "
                    "it is not; targets of the support leg and the arms from the kick generator's.")
     bundle = ("nao_description",)
-    requirements = ("numpy>=1.26,<3", "control>=0.10.1,<0.11")   # floor: pyproject.toml
+    requirements = ("numpy>=1.26,<3",)   # floor: pyproject.toml
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
