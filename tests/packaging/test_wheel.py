@@ -242,6 +242,6 @@ def test_the_installed_wheel_runs_the_kick_in_any_folder(distributions, checkout
     # the generator from the wheel writes what the checkout's ssp/ holds
     regenerated = work / "regenerated"
     written = sorted(p.relative_to(regenerated).as_posix() for p in regenerated.rglob("*") if p.is_file())
-    assert len(written) == 14
+    assert len(written) == 5 + 4 * 5          # 5 SSDs; 4 sets of the .ssv of 5 components
     assert all((regenerated / r).read_bytes() == (CHECKOUT / "ssp" / r).read_bytes() for r in written)
     assert json.loads((work / "bench.json").read_text())["rtf.direct"] > 0
