@@ -9,7 +9,7 @@ model's kinematic CoM) and the kick generator's targets, phase and control windo
 
 1. the CoP of the left foot from its four FSRs (sum F_i r_i / sum F_i; in single support it is the
    ZMP), and single support: phases 2-4 (wind-up, kick, recover) with the right foot unloaded;
-2. the CoM state (x, x') from a Kalman filter on the LIPM (design.py), driven by the measured CoP
+2. the CoM state (x, x') from a Kalman filter on the LIPM (gains from design.py), driven by the measured CoP
    and corrected by the kinematic CoM (with tilt_correction both first turned by the foot's tilt:
    the IMU's torso pitch less the encoders'); the capture point xi = x + x'/omega;
 3. in single support, the support ankle's pitch target moves by an offset a:
@@ -17,7 +17,7 @@ model's kinematic CoM) and the kick generator's targets, phase and control windo
      nearer than capture_margin to xi: a' = -admittance_gain (p - clip(p)) - a / return_time
      (with admittance_window only in the kick's control window). The kick's reaction and a
      push's energy go into a small lean instead of tipping the foot and springing back;
-   - while xi is outside the band (a push), the LQR of design.py drives the CoP after it:
+   - while xi is outside the band (a push), the LQR (design.py) drives the CoP after it:
      a' = -K (xi - clip(xi), a) (with edge_hold not past a foot edge);
    laterally the ankle roll yields to the CoP's y soft limits (roll_gain); the support hip pitch
    and both shoulder pitches add hip_gain and arm_gain times the capture point beyond its band;
@@ -36,8 +36,8 @@ import numpy as np
 
 from ..fmu_runtime.state_fields import StateReader, plain
 from ..nao_description import aldebaran, robot
-from .design import Gains, design
-from .parameters import FOOT_FRONT, FOOT_REAR, LEG_PITCH_STIFFNESS, MASS, STEP, BalanceParameters
+from . import lipm
+from .parameters import FOOT_FRONT, FOOT_REAR, STEP, BalanceParameters
 
 SUPPORT_LEG = ("LHipRoll", "LHipPitch", "LAnklePitch", "LAnkleRoll")
 ARMS = ("LShoulderPitch", "LShoulderRoll", "RShoulderPitch", "RShoulderRoll")
@@ -53,7 +53,6 @@ ANKLE_HEIGHT = 0.04519               # m, the ankle frame's origin over the sole
 EDGE = 0.003                         # m: a CoP this close to an FSR row is at the foot's edge
 OUTPUTS = (*(f"q_ref.{j}" for j in CONTROLLED), "capture_point.x", "cop.x", "cop.y", "foot_tilt", "single_support")
 _LEFT = [aldebaran.FSR_POSITIONS["L"][s] for s in aldebaran.FSR_ORDER]
-COP_PER_RAD = LEG_PITCH_STIFFNESS / (MASS * aldebaran.G)   # m of CoP per rad of ankle target offset
 
 
 def left_cop(fsr: Mapping[str, float]) -> tuple[float, float, float]:
@@ -78,8 +77,9 @@ class BalanceController:
         if not isinstance(parameters, BalanceParameters):
             raise ValueError(f"balance_controller: parameters = {parameters!r} is not a BalanceParameters")
         self.parameters = p = parameters
-        self.gains: Gains = design(p.com_height, STEP, COP_PER_RAD, p.process_noise, p.measurement_noise,
-                                   p.weight_capture, p.weight_offset, p.weight_rate)
+        # the estimator's LIPM in closed form; the gains are parameters (python-control's design, design.py)
+        self.A, self.B = lipm.transition(p.omega, STEP)
+        self.L, self.K = p.kalman_gains, p.lqr_gains
         self._limits = {j: robot.JOINT_LIMITS[j] for j in CONTROLLED}
         start = {j: (q_ff or {}).get(f"q_ff.{j}", robot.keyframe_pose("kick-ready")[j]) for j in CONTROLLED}
         for j, value in start.items():
@@ -132,7 +132,7 @@ class BalanceController:
 
     def step(self, inputs: Mapping[str, Any]) -> None:
         u = self._checked(inputs)
-        p, g, h = self.parameters, self.gains, STEP
+        p, h = self.parameters, STEP
         cop_x, cop_y, load = left_cop(u)
         single = (u["phase"] in SINGLE_SUPPORT_PHASES and load >= MIN_LEFT_LOAD
                   and sum(u[f"fsr.R.{s}"] for s in aldebaran.FSR_ORDER) < p.single_support_load)
@@ -153,18 +153,18 @@ class BalanceController:
             self.estimate = np.array([com, 0.0])
             self.started = True
         residual = com - self.estimate[0]
-        self.estimate = g.A @ self.estimate + g.B[:, 0] * self.previous_cop + g.L[:, 0] * residual
+        self.estimate = self.A @ self.estimate + self.B * self.previous_cop + self.L * residual
         self.previous_cop = (cop_x * math.cos(tilt) - ANKLE_HEIGHT * math.sin(tilt) if load >= MIN_LEFT_LOAD
                              else float(self.estimate[0]))
         self.previous_tilt = tilt
-        capture = float(self.estimate[0] + self.estimate[1] / g.omega)
+        capture = float(self.estimate[0] + self.estimate[1] / p.omega)
 
         off = self.offsets
         decay = h / p.return_time
         if p.enabled and single:
             beyond = capture - _clip(capture, p.capture_rear, p.capture_front)
             if beyond != 0.0:          # a push: the LQR drives the CoP after the capture point
-                rate = -float(g.K[0, 0] * beyond + g.K[0, 1] * off["ankle_pitch"])
+                rate = -float(self.K[0] * beyond + self.K[1] * off["ankle_pitch"])
                 # at an edge the CoP can go no further: more would only tip the foot (anti-windup)
                 if p.edge_hold and ((rate > 0.0 and cop_x >= FOOT_FRONT - EDGE) or (rate < 0.0 and cop_x <= FOOT_REAR + EDGE)):
                     rate = 0.0

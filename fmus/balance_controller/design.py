@@ -1,107 +1,130 @@
-"""The balance controller's gains: a Kalman filter and an LQR on the linear inverted pendulum.
+"""The balance controller's gains, designed with python-control: a Kalman filter and an LQR on the LIPM.
+
+    python -m fmus.balance_controller.design                          # the defaults' design
+    python -m fmus.balance_controller.design --measurement-noise 0.001 --json gains.json
 
 - Estimator: the LIPM x'' = omega^2 (x - p) (THESIS.md 3.2, 3.3) of the CoM x (support-ankle frame)
-  with the CoP p as its input, discretised with a zero-order hold at the 10 ms step; the
-  stationary Kalman filter (predictor form) estimates (x, x') from the kinematic CoM (the torque
-  model's com.x), the measured CoP driving the model.
+  with the CoP p as its input, discretised with a zero-order hold at the 10 ms step (`control.c2d`);
+  the stationary Kalman filter in predictor form (`control.dlqe`) estimates (x, x') from the
+  kinematic CoM (the torque model's com.x), the process noise an unmodelled acceleration held over
+  the step (pushes, the kicking leg), the measured CoP driving the model.
 - Capture-point feedback: the capture point xi = x + x'/omega obeys xi' = omega (xi - p); the
   ankle moves the CoP by kappa = k_servo / (m g) metres per radian of its target offset a
-  (a' = u). On this model the discrete LQR gives u = -K (xi, a).
+  (a' = u). Discretised the same way, the LQR (`control.dlqr`) gives u = -K (xi, a).
 
-This is python-control's design (`control.c2d(..., "zoh")`, `control.dlqe`, `control.dlqr`;
-tests/balance_controller/test_design.py asserts the gains equal python-control's). The core
-computes it with numpy alone: importing python-control (it imports matplotlib and scipy.signal)
-into the interpreter that a host which is not Python starts made that interpreter's finalisation
-crash (SIGSEGV in Py_FinalizeEx, 4 of 12 runs of the C host of tests/fmu_build).
+The FMU does not import this module (nor python-control: imported into the interpreter that a host
+which is not Python starts, it made that interpreter's finalisation crash, SIGSEGV in
+Py_FinalizeEx, 4 of 12 runs of the C host of tests/fmu_build): its parameters are the gains this
+design gives (parameters.py, whose defaults are the design of DESIGN_WEIGHTS; a test keeps them
+equal). For other weights run this module and pass its gains as the FMU's parameters
+(`naokick run -p balance_controller.<name>=<value>`, which it prints).
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
+import control
 import numpy as np
 
 from . import lipm
+from .parameters import COP_PER_RAD, DESIGN_WEIGHTS, STEP
 
-RICCATI_TOLERANCE = 1e-14       # relative change of the Riccati iteration's solution at convergence
-RICCATI_ITERATIONS = 100_000
+# the weights' ranges: those of the parameters they replaced
+RANGES = {"com_height": ("m", 0.1, 0.5), "process_noise": ("m/s2", 1e-3, 100.0),
+          "measurement_noise": ("m", 1e-5, 0.1), "weight_capture": ("1/m2", 0.0, 1e6),
+          "weight_offset": ("1/rad2", 1e-9, 1e6), "weight_rate": ("s2/rad2", 1e-9, 1e6)}
 
 
 @dataclass(frozen=True)
-class Gains:
-    omega: float                  # 1/s
-    A: np.ndarray                 # discrete LIPM (x, x'), input p
-    B: np.ndarray
-    L: np.ndarray                 # Kalman gain (predictor form), on the com.x residual
-    K: np.ndarray                 # LQR gain on (xi excess, ankle offset): a' = -K @ (xi_e, a)
+class Weights:
+    """What the design is made from (defaults: parameters.DESIGN_WEIGHTS)."""
+
+    com_height: float = DESIGN_WEIGHTS["com_height"]
+    process_noise: float = DESIGN_WEIGHTS["process_noise"]
+    measurement_noise: float = DESIGN_WEIGHTS["measurement_noise"]
+    weight_capture: float = DESIGN_WEIGHTS["weight_capture"]
+    weight_offset: float = DESIGN_WEIGHTS["weight_offset"]
+    weight_rate: float = DESIGN_WEIGHTS["weight_rate"]
+
+    def __post_init__(self) -> None:
+        for name, (unit, low, high) in RANGES.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
+                raise ValueError(f"balance_controller design: weight {name} = {value!r} {unit} is not within "
+                                 f"[{low!r}, {high!r}]")
+
+
+@dataclass(frozen=True)
+class Design:
+    omega: float                    # 1/s
+    lipm: control.StateSpace        # discrete LIPM (x, x'), inputs (p, acceleration)
+    regulator: control.StateSpace   # discrete (xi, a), input a'
+    L: np.ndarray                   # (2, 1) Kalman gain (predictor form), on the com.x residual
+    K: np.ndarray                   # (1, 2) LQR gain on (xi excess, ankle offset): a' = -K @ (xi_e, a)
     estimator_poles: np.ndarray
     regulator_poles: np.ndarray
+    estimator_covariance: np.ndarray   # P of dlqe's Riccati equation
+    regulator_cost: np.ndarray         # S of dlqr's
+    weights: Weights
+
+    def parameters(self) -> dict[str, float]:
+        """The balance controller's parameters this design gives (parameters.py's names)."""
+        return {"omega": self.omega, "kalman_gain_position": float(self.L[0, 0]),
+                "kalman_gain_velocity": float(self.L[1, 0]), "lqr_gain_capture": float(self.K[0, 0]),
+                "lqr_gain_offset": float(self.K[0, 1])}
 
 
-def expm(matrix: np.ndarray) -> np.ndarray:
-    """The matrix exponential: scaling and squaring of its Taylor series (small matrices)."""
-    norm = np.linalg.norm(matrix, 1)
-    squarings = max(0, int(np.ceil(np.log2(norm))) + 1) if norm > 0.5 else 0
-    scaled = matrix / 2.0 ** squarings
-    term = np.eye(len(matrix))
-    total = term.copy()
-    for k in range(1, 30):
-        term = term @ scaled / k
-        total = total + term
-    for _ in range(squarings):
-        total = total @ total
-    return total
+def design(weights: Weights = Weights(), step: float = STEP) -> Design:
+    w = lipm.omega(weights.com_height)
+    # x'' = w^2 x - w^2 p + acc: the CoP p is the model's input, the acceleration the process noise's
+    pendulum = control.ss([[0.0, 1.0], [w * w, 0.0]], [[0.0, 0.0], [-w * w, 1.0]], [[1.0, 0.0]], [[0.0, 0.0]])
+    discrete = control.c2d(pendulum, step, method="zoh")
+    L, P, estimator_poles = control.dlqe(discrete.A, discrete.B[:, 1:], discrete.C,
+                                         [[weights.process_noise ** 2]], [[weights.measurement_noise ** 2]],
+                                         method="scipy")
+    # xi' = w (xi - kappa a), a' = u
+    capture = control.ss([[w, -w * COP_PER_RAD], [0.0, 0.0]], [[0.0], [1.0]], np.eye(2), np.zeros((2, 1)))
+    regulator = control.c2d(capture, step, method="zoh")
+    K, S, regulator_poles = control.dlqr(regulator.A, regulator.B,
+                                         np.diag([weights.weight_capture, weights.weight_offset]),
+                                         [[weights.weight_rate]], method="scipy")
+    return Design(w, discrete, regulator, np.asarray(L), np.asarray(K), np.asarray(estimator_poles),
+                  np.asarray(regulator_poles), np.asarray(P), np.asarray(S), weights)
 
 
-def zero_order_hold(A: np.ndarray, B: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Ad, Bd) of x' = A x + B u with u held over `step` (python-control's c2d 'zoh')."""
-    n, m = B.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = A, B
-    held = expm(block * step)
-    return held[:n, :n], held[:n, n:]
+UNITS = {"omega": "1/s", "kalman_gain_position": "1", "kalman_gain_velocity": "1/s",
+         "lqr_gain_capture": "rad/(m.s)", "lqr_gain_offset": "1/s"}
 
 
-def riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """The stabilising solution P of the discrete algebraic Riccati equation
-    P = A'PA - A'PB (R + B'PB)^-1 B'PA + Q, by iterating it from Q until it no longer changes."""
-    P = Q.copy()
-    with np.errstate(over="ignore", invalid="ignore"):      # a diverging iteration ends as non-finite
-        return _iterate(P, A, B, Q, R)
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fmus.balance_controller.design",
+                                     description="The balance controller's gains for a weighting (python-control).")
+    for f in dataclasses.fields(Weights):
+        unit = RANGES[f.name][0]
+        parser.add_argument("--" + f.name.replace("_", "-"), type=float, default=f.default,
+                            help=f"{unit} (default {f.default!r})")
+    parser.add_argument("--json", type=Path, help="also write the gains {parameter: value} to this file")
+    args = parser.parse_args(argv)
+    try:
+        d = design(Weights(**{f.name: getattr(args, f.name) for f in dataclasses.fields(Weights)}))
+    except ValueError as error:
+        parser.error(str(error))
+    gains = d.parameters()
+    print("weights: " + ", ".join(f"{k} = {v!r} {RANGES[k][0]}" for k, v in dataclasses.asdict(d.weights).items()))
+    for name, value in gains.items():
+        print(f"{name} = {value!r}  # {UNITS[name]}")
+    print(f"estimator poles |z| = {', '.join(f'{abs(z):.4f}' for z in d.estimator_poles)}; "
+          f"regulator poles |z| = {', '.join(f'{abs(z):.4f}' for z in d.regulator_poles)}")
+    print("naokick run --variant balance " + " ".join(f"-p balance_controller.{k}={v!r}" for k, v in gains.items()))
+    if args.json:
+        args.json.write_text(json.dumps(gains, indent=1) + "\n")
+    return 0
 
 
-def _iterate(P, A, B, Q, R) -> np.ndarray:
-    for _ in range(RICCATI_ITERATIONS):
-        gain = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-        following = A.T @ P @ A - A.T @ P @ B @ gain + Q
-        following = 0.5 * (following + following.T)
-        if not np.isfinite(following).all():
-            break
-        if np.abs(following - P).max() <= RICCATI_TOLERANCE * max(1.0, np.abs(following).max()):
-            return following
-        P = following
-    raise ValueError("balance_controller: the Riccati iteration does not converge (unstabilisable weights)")
-
-
-def lipm_discrete(w: float, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """The LIPM (x, x') with the CoP as input, zero-order hold over `step`."""
-    return zero_order_hold(np.array([[0.0, 1.0], [w * w, 0.0]]), np.array([[0.0], [-w * w]]), step)
-
-
-def design(com_height: float, step: float, cop_per_rad: float, process_noise: float, measurement_noise: float,
-           weight_capture: float, weight_offset: float, weight_rate: float) -> Gains:
-    w = lipm.omega(com_height)
-    A, B = lipm_discrete(w, step)
-    C = np.array([[1.0, 0.0]])
-    # Kalman (python-control's dlqe): the dual Riccati equation; process noise enters as an unknown
-    # acceleration (pushes, the kicking leg's momentum)
-    G = np.array([[0.5 * step * step], [step]])
-    R_noise = np.array([[measurement_noise ** 2]])
-    P = riccati(A.T, C.T, G @ G.T * process_noise ** 2, R_noise)
-    L = A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R_noise)
-    # capture point xi' = w (xi - p), p = kappa a; a' = u
-    Ar, Br = zero_order_hold(np.array([[w, -w * cop_per_rad], [0.0, 0.0]]), np.array([[0.0], [1.0]]), step)
-    R_rate = np.array([[weight_rate]])
-    S = riccati(Ar, Br, np.diag([weight_capture, weight_offset]), R_rate)
-    K = np.linalg.solve(R_rate + Br.T @ S @ Br, Br.T @ S @ Ar)
-    return Gains(w, A, B, L, K, np.linalg.eigvals(A - L @ C), np.linalg.eigvals(Ar - Br @ K))
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -10,7 +10,6 @@ from .core import CONTROLLED, FSR, SUPPORT_PITCH, BalanceController
 from .parameters import PARAMETER_SETS, BalanceParameters, parameter_fields
 
 
-
 class BalanceControllerSlave(ContractSlave):
     model_identifier = "balance_controller"
     description = ("Balance for the kick on the left foot: a LIPM Kalman estimate of the capture point; the "
@@ -18,6 +17,7 @@ class BalanceControllerSlave(ContractSlave):
                    "it is not; targets of the support leg and the arms from the kick generator's.")
     bundle = ("nao_description",)
     requirements = ("numpy>=1.26,<3",)   # floor: pyproject.toml
+    not_bundled = ("design.py",)         # the gains' design (python-control): a tool, the FMU takes its gains
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..nao_description import aldebaran
 
 
@@ -29,6 +31,22 @@ def state_at(t: float, x0: float, v0: float, w: float, cop: float = 0.0, push: f
     s = cop - push / (w * w)        # where x'' = 0
     c, sh = math.cosh(w * t), math.sinh(w * t)
     return s + (x0 - s) * c + v0 / w * sh, (x0 - s) * w * sh + v0 * c
+
+
+def transition(w: float, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the LIPM's state (x, x') over `step` with the CoP held (a zero-order hold):
+    (x, x')(t + step) = A (x, x')(t) + B p, the closed form above (state_at)."""
+    c, s = math.cosh(w * step), math.sinh(w * step)
+    return np.array([[c, s / w], [w * s, c]]), np.array([1.0 - c, -w * s])
+
+
+def capture_transition(w: float, cop_per_rad: float, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) over `step` of the capture point and the ankle offset (xi, a) with the offset's rate u
+    held: xi' = w (xi - cop_per_rad a), a' = u. From xi(t) = e^(w t) xi0 - cop_per_rad (e^(w t) - 1) a0
+    - cop_per_rad u (e^(w t) - 1 - w t) / w."""
+    e = math.exp(w * step)
+    return (np.array([[e, -cop_per_rad * (e - 1.0)], [0.0, 1.0]]),
+            np.array([-cop_per_rad * (e - 1.0 - w * step) / w, step]))
 
 
 def capture_point(x: float, v: float, w: float) -> float:

@@ -6,8 +6,11 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..nao_description import aldebaran
 from ..nao_description.robot import JOINT_LIMITS
+from . import lipm
 
 STEP = 0.01
 # the left sole's FSR rows (ankle frame): the CoP cannot leave them while the foot is flat
@@ -18,6 +21,19 @@ FOOT_RIGHT = min(y for _, y in aldebaran.FSR_POSITIONS["L"].values())           
 LEG_PITCH_STIFFNESS = 110.0          # N.m/rad, the plant's leg pitch servos (nao_plant README, "servos")
 LEG_ROLL_STIFFNESS = 120.0
 MASS = aldebaran.TOTAL_MASS_THESIS  # kg, eq. 5.1
+COP_PER_RAD = LEG_PITCH_STIFFNESS / (MASS * aldebaran.G)   # m of CoP per rad of ankle target offset (2.2)
+OMEGA_MIN, OMEGA_MAX = lipm.omega(0.5), lipm.omega(0.1)     # 1/s: a LIPM 0.5 ... 0.1 m high
+
+# The weights the default gains were designed from (python-control, design.py; a test keeps them equal):
+#   python -m fmus.balance_controller.design [--com-height ... --weight-rate ...] for other weights
+DESIGN_WEIGHTS = {
+    "com_height": 0.261,          # m, the kick-ready CoM over the sole (measured): omega = sqrt(g / z)
+    "process_noise": 1.0,         # m/s2, Kalman: std of the unmodelled CoM acceleration (pushes, the kicking leg)
+    "measurement_noise": 0.0005,  # m, Kalman: std of the kinematic CoM's error
+    "weight_capture": 1.0,        # 1/m2, LQR: the capture point beyond its band
+    "weight_offset": 0.01,        # 1/rad2, LQR: the ankle offset
+    "weight_rate": 0.001,         # s2/rad2, LQR: the ankle offset's rate
+}
 
 
 def _p(default, unit, description, low, high):
@@ -30,10 +46,13 @@ class BalanceParameters:
 
     enabled: bool = field(default=True, metadata={"description": "Control on; false: every target is its "
                                                                  "feed-forward (one step late, as the PID's)"})
-    com_height: float = _p(0.261, "m", "CoM height above the sole for the LIPM (kick-ready, measured)", 0.1, 0.5)
-    # estimator (Kalman filter on the LIPM)
-    process_noise: float = _p(1.0, "m/s2", "Kalman: std of the unmodelled CoM acceleration", 1e-3, 100.0)
-    measurement_noise: float = _p(0.0005, "m", "Kalman: std of the kinematic CoM's error", 1e-5, 0.1)
+    # the estimator's and the regulator's gains: python-control's design (design.py) of DESIGN_WEIGHTS
+    omega: float = _p(6.130759079963241, "1/s", "LIPM natural frequency sqrt(g / z) of the capture point "
+                      "(design: com_height)", OMEGA_MIN, OMEGA_MAX)
+    kalman_gain_position: float = _p(0.6198749853602991, "1", "Kalman gain L[0] (predictor form): CoM x "
+                                     "correction per metre of kinematic-CoM residual", 0.0, 4.0)
+    kalman_gain_velocity: float = _p(15.043398535961305, "1/s", "Kalman gain L[1]: CoM velocity correction "
+                                     "(m/s) per metre of residual", 0.0, 1000.0)
     tilt_correction: bool = field(default=False, metadata={"description": "Turn the kinematic CoM and the CoP by the foot's "
                                                                    "tilt (IMU less encoders); false: the foot is flat"})
     tilt_time: float = _p(0.5, "s", "Time constant of the torso pitch's gyro-accelerometer blend", 0.01, 100.0)
@@ -53,9 +72,10 @@ class BalanceParameters:
     capture_front: float = _p(0.04, "m", "Front edge of the safe capture-point band (ankle frame)", 0.0, FOOT_FRONT)
     capture_rear: float = _p(-0.01, "m", "Rear edge of the safe capture-point band", FOOT_REAR, 0.0)
     capture_margin: float = _p(0.02, "m", "The ankle yields no closer than this to the capture point", 0.0, 0.1)
-    weight_capture: float = _p(1.0, "1/m2", "LQR weight of the capture point beyond its band", 0.0, 1e6)
-    weight_offset: float = _p(0.01, "1/rad2", "LQR weight of the ankle offset", 1e-9, 1e6)
-    weight_rate: float = _p(0.001, "s2/rad2", "LQR weight of the ankle offset's rate", 1e-9, 1e6)
+    lqr_gain_capture: float = _p(-41.413658352663376, "rad/(m.s)", "LQR gain K[0]: ankle offset rate per metre "
+                                 "of capture point beyond its band (a' = -K (xi_e, a))", -10000.0, 0.0)
+    lqr_gain_offset: float = _p(33.10139475771862, "1/s", "LQR gain K[1]: ankle offset rate per radian of "
+                                "offset", 0.0, 10000.0)
     edge_hold: bool = field(default=False, metadata={"description": "The LQR stops driving the CoP at a foot edge "
                                                                    "(anti-windup); false: it goes on"})
     return_time: float = _p(0.15, "s", "Time constant of the offsets' return to the feed-forward", 0.01, 10.0)
@@ -84,6 +104,29 @@ class BalanceParameters:
         if self.capture_rear >= self.capture_front:
             raise ValueError(f"balance_controller: parameter capture_rear = {self.capture_rear!r} m must lie behind "
                              f"capture_front = {self.capture_front!r} m")
+        # the gains must make the estimator and the regulator stable on the LIPM they were designed for
+        A, _ = lipm.transition(self.omega, STEP)
+        estimator = max(abs(np.linalg.eigvals(A - np.outer(self.kalman_gains, [1.0, 0.0]))))
+        if not estimator < 1.0:
+            raise ValueError(f"balance_controller: parameters kalman_gain_position = {self.kalman_gain_position!r}, "
+                             f"kalman_gain_velocity = {self.kalman_gain_velocity!r} 1/s with omega = {self.omega!r} "
+                             f"1/s make the estimator unstable (pole magnitude {estimator:.4g} >= 1)")
+        Ar, Br = lipm.capture_transition(self.omega, COP_PER_RAD, STEP)
+        regulator = max(abs(np.linalg.eigvals(Ar - np.outer(Br, self.lqr_gains))))
+        if not regulator < 1.0:
+            raise ValueError(f"balance_controller: parameters lqr_gain_capture = {self.lqr_gain_capture!r} "
+                             f"rad/(m.s), lqr_gain_offset = {self.lqr_gain_offset!r} 1/s with omega = {self.omega!r} "
+                             f"1/s make the regulator unstable (pole magnitude {regulator:.4g} >= 1)")
+
+    @property
+    def kalman_gains(self) -> np.ndarray:
+        """L (predictor form): estimate' = A estimate + B p + L (com.x - estimate[0])."""
+        return np.array([self.kalman_gain_position, self.kalman_gain_velocity])
+
+    @property
+    def lqr_gains(self) -> np.ndarray:
+        """K: a' = -K (xi - clip(xi), a)."""
+        return np.array([self.lqr_gain_capture, self.lqr_gain_offset])
 
 
 def parameter_fields() -> tuple[dataclasses.Field, ...]:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fmus.balance_controller.core import CONTROLLED, FSR, INPUTS, SUPPORT_PITCH, BalanceController, left_cop
+from fmus.balance_controller.design import Weights, design
 from fmus.balance_controller.parameters import OFF, PARAMETER_SETS, BalanceParameters
 from fmus.nao_description import aldebaran as A
 from fmus.nao_description import robot
@@ -79,13 +80,13 @@ def test_a_cop_to_the_outer_edge_rolls_the_ankle_to_bring_it_in():
 def test_a_capture_point_ahead_of_its_band_drives_the_ankle_by_the_lqr():
     p = PARAMETER_SETS["simulation"]
     ctrl = BalanceController(p, inputs())
-    g = ctrl.gains
     com = 0.06                                     # the first measurement starts the estimate at (0.06, 0)
     ctrl.step(inputs(com_x=com))
-    x, v = g.A @ np.array([com, 0.0])              # no residual, no CoP before
-    capture = x + v / g.omega
+    w, h = p.omega, H                              # no residual, no CoP before: the LIPM from rest (eq. 3.2)
+    x, v = com * math.cosh(w * h), com * w * math.sinh(w * h)
+    capture = x + v / w
     assert ctrl.outputs()["capture_point.x"] == pytest.approx(capture, abs=1e-15)
-    offset = H * -(g.K[0, 0] * (capture - p.capture_front))
+    offset = H * -(p.lqr_gain_capture * (capture - p.capture_front))
     assert offset > 0                              # toes down: the CoP goes forward, after the capture point
     assert ctrl.outputs()["q_ref.LAnklePitch"] == pytest.approx(READY["LAnklePitch"] + offset, abs=1e-15)
 
@@ -164,7 +165,8 @@ def test_the_ankle_never_yields_closer_than_the_margin_to_the_capture_point():
 
 
 def test_the_foot_tilt_is_the_imus_torso_pitch_less_the_encoders():
-    ctrl = BalanceController(BalanceParameters(tilt_correction=True, tilt_time=0.01, measurement_noise=1e-5), inputs())
+    trusting = design(Weights(measurement_noise=1e-5)).parameters()      # a filter that trusts the kinematic CoM
+    ctrl = BalanceController(BalanceParameters(tilt_correction=True, tilt_time=0.01, **trusting), inputs())
     for _ in range(200):                     # the IMU says the torso leans back 0.1 rad over the flat-foot pose
         ctrl.step(inputs(torso_pitch=-0.1))
     assert ctrl.outputs()["foot_tilt"] == pytest.approx(-0.1, abs=1e-9)

@@ -20,6 +20,21 @@ def test_validates_without_problems(fmu):
     assert validate_fmu(str(fmu.path)) == []
 
 
+def test_its_gains_are_parameters_and_the_design_is_not_in_it(fmu):
+    import zipfile
+
+    variables = {v.name: v for v in fmu.description.modelVariables}
+    p = PARAMETER_SETS["simulation"]
+    for name, unit in (("omega", "1/s"), ("kalman_gain_position", "1"), ("kalman_gain_velocity", "1/s"),
+                       ("lqr_gain_capture", "rad/(m.s)"), ("lqr_gain_offset", "1/s")):
+        assert variables[name].causality == "parameter" and float(variables[name].start) == getattr(p, name)
+        assert variables[name].unit == unit
+    with zipfile.ZipFile(fmu.path) as z:
+        names = z.namelist()
+    assert any(n.endswith("/balance_controller/core.py") for n in names)
+    assert not any(n.endswith("/balance_controller/design.py") for n in names)
+
+
 def test_declares_the_cores_inputs_and_outputs(fmu):
     variables = {v.name: v for v in fmu.description.modelVariables}
     assert {n for n, v in variables.items() if v.causality == "input"} == set(INPUTS)

@@ -53,3 +53,14 @@ def test_the_largest_impulse_leaves_the_capture_point_on_the_edge(edge, x0, v0, 
     assert abs(short) < abs(impulse)
     assert short == pytest.approx(instant, rel=1e-5)
     assert instant == pytest.approx(mass * W * (edge - x0 - v0 / W) / lever)
+
+
+def test_the_transitions_over_a_step_are_the_closed_forms_motion():
+    A, B = lipm.transition(W, 0.01)
+    for x0, v0, cop in ((0.01, 0.0, 0.0), (0.0, 0.05, 0.0), (0.02, -0.1, 0.05)):
+        assert A @ [x0, v0] + B * cop == pytest.approx(lipm.state_at(0.01, x0, v0, W, cop), abs=1e-15)
+    # the capture point with the CoP kappa a, a ramping at rate u, against a numerical integration
+    kappa, xi0, a0, u = 2.2, 0.01, 0.003, -0.4
+    Ar, Br = lipm.capture_transition(W, kappa, 0.01)
+    sol = solve_ivp(lambda _, s: [W * (s[0] - kappa * s[1]), u], (0.0, 0.01), [xi0, a0], rtol=1e-12, atol=1e-14)
+    assert Ar @ [xi0, a0] + Br * u == pytest.approx(sol.y[:, -1], abs=1e-12)
