@@ -24,12 +24,14 @@ import numpy as np
 from fmus.balance_controller.core import ARMS, SUPPORT_LEG
 from fmus.pid_antiwindup.controller import DEAD_ZONE_FRONT, DEAD_ZONE_REAR
 from orchestrator.metrics import WINDOW
-from studies.push_recovery import MID_WINDUP
+from studies.push_recovery import CONTROLLERS, MID_WINDUP
 
-# (label, SSD variant (None: the default system), parameter set suffix, the push study's controller and set suffix)
-ROWS = (("no control", None, "-nocontrol", ("pid", "-nocontrol")),
-        ("thesis PID (A.4)", None, "", ("pid", "")),
-        ("balance controller", "balance", "", ("balance", "")))
+# (label, SSD variant (None: the default system), parameter set suffix, the push study's controller and set
+# suffix, the sets it has a row in (None: every set)); best_pid's gains were tuned on `simulation` only
+ROWS = (("no control", None, "-nocontrol", ("pid", "-nocontrol"), None),
+        ("thesis PID (A.4)", None, "", ("pid", ""), None),
+        ("best PID (studies)", None, "", ("best_pid", ""), ("simulation",)),
+        ("balance controller", "balance", "", ("balance", ""), None))
 
 
 @dataclass(frozen=True)
@@ -61,12 +63,12 @@ def figures_of(csv: Path) -> Figures:
                    float(np.hypot(results.get("ball.vx"), results.get("ball.vy")).max()))
 
 
-def run(ssp: Path, variant: str | None, parameter_set: str) -> Figures:
+def run(ssp: Path, variant: str | None, parameter_set: str, overrides: dict | None = None) -> Figures:
     from orchestrator.direct_loop import run_direct
 
     with tempfile.TemporaryDirectory() as folder:
         csv = Path(folder) / "run.csv"
-        run_direct(ssp, csv, variant=variant, parameter_set=parameter_set,
+        run_direct(ssp, csv, variant=variant, parameter_set=parameter_set, overrides=overrides,
                    record=["nao_plant.truth.zmp.x", "nao_plant.fallen", "nao_plant.q.*", "nao_plant.ball.*",
                            "kick_generator.t_lift"])
         return figures_of(csv)
@@ -80,11 +82,18 @@ def _pushes(pushes: list[dict], controller: str, parameter_set: str) -> tuple[di
     return mid, kick
 
 
+def _impulse(value: float) -> str:
+    """N.s on the bisection's 1/16 grid, exactly: +1.625, -0.75, -1.0."""
+    text = f"{value:+.4f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
 def _cell(push: dict | None, key: str = "") -> str:
     if push is None:
         return "-"
-    values = push["bound"] if key == "bound" else push
-    return f"{values['forward']:+.2f} / {values['backward']:+.2f}"
+    if key == "bound":
+        return f"{push['bound']['forward']:+.2f} / {push['bound']['backward']:+.2f}"
+    return f"{_impulse(push['forward'])} / {_impulse(push['backward'])}"
 
 
 def table(ssp: Path, pushes: list[dict], sets=("simulation", "reality")) -> str:
@@ -92,8 +101,10 @@ def table(ssp: Path, pushes: list[dict], sets=("simulation", "reality")) -> str:
              "push survived fwd / back (N.s), t = 2.5 s | at the kick | arm travel (deg) | support-leg travel (deg) | "
              "ball (m/s) |", "|" + "---|" * 11]
     for base in sets:
-        for label, variant, suffix, (controller, push_suffix) in ROWS:
-            f = run(ssp, variant, base + suffix)
+        for label, variant, suffix, (controller, push_suffix), only in ROWS:
+            if only is not None and base not in only:
+                continue
+            f = run(ssp, variant, base + suffix, dict(CONTROLLERS[controller][1]))
             mid, kick = _pushes(pushes, controller, base + push_suffix)
             cells = [base, label, "yes" if f.fallen else "no", f"{f.peak * 1000:.1f}", f"{f.rms * 1000:.1f}",
                      f"{f.outside:.2f}", _cell(mid), _cell(kick), f"{math.degrees(f.arm_travel):.1f}",

@@ -2,6 +2,7 @@
 
     python -m studies.push_recovery                    # the table of README.md, "Push recovery" (minutes)
     python -m studies.push_recovery --workers 2 --json out.json
+    python -m studies.push_recovery --sets simulation --rows best_pid   # one controller only
 
 A trial runs a push variant of the project's SSP (`ssp/push.ssd`: the PID; `balance_push.ssd`:
 the balance controller) with one parameter set, the push source set to a pulse of `DURATION`
@@ -43,7 +44,15 @@ TOLERANCE = 0.0625               # N.s, the bisection's final bracket
 HIGH = 4.0                       # N.s, the bracket's start (every set falls there)
 AFTER_PUSH = Fraction("1.5")     # s run at least after the pulse's start
 ANKLE_HEIGHT = 0.04519           # m, the ankle frame's origin over the sole (nao_plant README)
-VARIANTS = {"pid": "push", "balance": "balance_push"}
+# the best PID of the studies (README "Studies", question 1: the best of 300 trials of pid_tuning on
+# the `simulation` set, its trial 257), set over the set's PID
+BEST_PID = {"pid_antiwindup.K_P": 0.002082193808278887, "pid_antiwindup.T_n": 2.3625346114179564,
+            "pid_antiwindup.T_v": 0.015324431455787933, "pid_antiwindup.K_Aw": 1.334027907818105,
+            "pid_antiwindup.dead_zone_rear": -0.022779991417983304,
+            "pid_antiwindup.dead_zone_front": 0.048316039198332564}
+# controller: (the push variant, the overrides of its parameters)
+CONTROLLERS = {"pid": ("push", {}), "best_pid": ("push", BEST_PID), "balance": ("balance_push", {})}
+VARIANTS = {name: variant for name, (variant, _) in CONTROLLERS.items()}
 
 
 @dataclass(frozen=True)
@@ -52,6 +61,7 @@ class Trial:
     parameter_set: str
     start: float                 # s
     impulse: float               # N.s, > 0 forward (world x)
+    overrides: tuple[tuple[str, float], ...] = ()   # ("component.variable", value): the controller's
 
 
 @functools.lru_cache(maxsize=None)
@@ -71,7 +81,7 @@ def fell(ssp: Path, trial: Trial, record: tuple[str, ...] = ("nao_plant.fallen",
     from orchestrator.direct_loop import run_direct
     from orchestrator.results import read_results
 
-    overrides = {"push_source.start_time": trial.start, "push_source.duration": DURATION,
+    overrides = {**dict(trial.overrides), "push_source.start_time": trial.start, "push_source.duration": DURATION,
                  "push_source.force_x": trial.impulse / DURATION, "push_source.force_y": 0.0}
     with tempfile.TemporaryDirectory() as folder:
         csv = Path(folder) / "trial.csv"
@@ -81,14 +91,14 @@ def fell(ssp: Path, trial: Trial, record: tuple[str, ...] = ("nao_plant.fallen",
 
 
 def bisect(run, variant: str, parameter_set: str, start: float, sign: int, high: float = HIGH,
-           tolerance: float = TOLERANCE) -> float:
+           tolerance: float = TOLERANCE, overrides: tuple[tuple[str, float], ...] = ()) -> float:
     """The largest impulse (N.s, with the sign) survived, to `tolerance`; `run(trial)` -> fell."""
     low = 0.0
-    if not run(Trial(variant, parameter_set, start, sign * high)):
+    if not run(Trial(variant, parameter_set, start, sign * high, overrides)):
         return sign * high
     while high - low > tolerance:
         middle = 0.5 * (low + high)
-        if run(Trial(variant, parameter_set, start, sign * middle)):
+        if run(Trial(variant, parameter_set, start, sign * middle, overrides)):
             high = middle
         else:
             low = middle
@@ -121,7 +131,8 @@ def capture_bound(com_x: float, com_velocity: float, height: float, lever: float
                  com_x, com_velocity, height, lever)
 
 
-def state_at_push(ssp: Path, variant: str, parameter_set: str, start: float) -> tuple[float, float, float, float]:
+def state_at_push(ssp: Path, variant: str, parameter_set: str, start: float,
+                  overrides: dict[str, float] | None = None) -> tuple[float, float, float, float]:
     """(CoM x, its velocity, CoM height over the sole, lever) of the unpushed run at `start`; the lever
     from the plant's torso CoM (MuJoCo body `Torso`) over the whole-body CoM, both over the floor."""
     from orchestrator.direct_loop import run_direct
@@ -130,7 +141,7 @@ def state_at_push(ssp: Path, variant: str, parameter_set: str, start: float) -> 
     with tempfile.TemporaryDirectory() as folder:
         csv = Path(folder) / "unpushed.csv"
         run_direct(ssp, csv, variant=variant, parameter_set=parameter_set,
-                   overrides={"push_source.force_x": 0.0}, stop_time=Fraction(str(start)) + Fraction("0.02"),
+                   overrides={**(overrides or {}), "push_source.force_x": 0.0}, stop_time=Fraction(str(start)) + Fraction("0.02"),
                    record=["nao_plant.truth.com.*", "nao_plant.q.*"])
         results = read_results(csv)
     k = int(np.argmin(np.abs(results.time - start)))
@@ -165,19 +176,26 @@ def _run_on(ssp: Path):
     return run
 
 
+def _pid_overrides(controller: str) -> tuple[tuple[str, float], ...]:
+    return tuple(CONTROLLERS[controller][1].items()) if CONTROLLERS[controller][0] == "push" else ()
+
+
 def study(ssp: Path, rows: list[tuple[str, str, float]], workers: int = 2) -> list[dict]:
     """For each (controller, parameter set, start): the survived impulses both ways, in parallel."""
     from dask.distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
-        jobs = {(c, s, t, sign): client.submit(bisect, _run_on(ssp), VARIANTS[c], s, t, sign, pure=False)
+        jobs = {(c, s, t, sign): client.submit(bisect, _run_on(ssp), VARIANTS[c], s, t, sign,
+                                               overrides=tuple(CONTROLLERS[c][1].items()), pure=False)
                 for c, s, t in rows for sign in (1, -1)}
-        bounds = {(s, t): client.submit(state_at_push, ssp, "push", s, t, pure=False)
-                  for s, t in {(s, t) for _, s, t in rows}}
+        # the unpushed state of the PID's push variant (with the controller's overrides: best_pid's gains)
+        states = {(s, t, _pid_overrides(c)) for c, s, t in rows}
+        bounds = {key: client.submit(state_at_push, ssp, "push", key[0], key[1], dict(key[2]), pure=False)
+                  for key in states}
         out = []
         for c, s, t in rows:
-            state = bounds[(s, t)].result()
+            state = bounds[(s, t, _pid_overrides(c))].result()
             bound = capture_bound(*state)
             out.append({"controller": c, "parameter_set": s, "start": t, "forward": jobs[(c, s, t, 1)].result(),
                         "backward": jobs[(c, s, t, -1)].result(), "bound": asdict(bound)})
@@ -192,6 +210,21 @@ def kick_start(parameter_set: str) -> float:
     return round(KickGenerator(PARAMETER_SETS[parameter_set.removesuffix("-nocontrol")]).plan.kick_tick * CYCLE, 6)
 
 
+def push_rows(sets: list[str], controllers: list[str]) -> list[tuple[str, str, float]]:
+    """(controller, parameter set, start) for each set, at 2.5 s and at the kick, of the named controllers."""
+    rows = []
+    for base in sets:
+        for t in (MID_WINDUP, kick_start(base)):
+            for entry in controllers:
+                name, _, only = entry.partition(":")
+                if name not in ("nocontrol", *CONTROLLERS):
+                    raise SystemExit(f"push_recovery: --rows: unknown controller {name!r} (nocontrol, "
+                                     f"{', '.join(CONTROLLERS)})")
+                if not only or only == base:
+                    rows.append(("pid", f"{base}-nocontrol", t) if name == "nocontrol" else (name, base, t))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     from orchestrator.commands.build import build_everything
 
@@ -199,11 +232,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", type=Path)
     parser.add_argument("--sets", default="simulation,reality", help="the kick's sets (comma-separated)")
+    parser.add_argument("--rows", default="nocontrol,pid,balance,best_pid:simulation",
+                        help="the controllers (comma-separated): nocontrol (the PID's *-nocontrol set), pid (the "
+                             "thesis' A.4 gains), balance, best_pid (BEST_PID, tuned on simulation); NAME:SET for "
+                             "one set only")
     args = parser.parse_args(argv)
+    rows = push_rows(args.sets.split(","), args.rows.split(","))
     ssp = build_everything(echo=print)
-    # no control (the PID's *-nocontrol set), the thesis' PID, the balance controller; at 2.5 s and the kick
-    rows = [(c, s, t) for base in args.sets.split(",") for t in (MID_WINDUP, kick_start(base))
-            for c, s in (("pid", f"{base}-nocontrol"), ("pid", base), ("balance", base))]
     results = study(ssp, rows, args.workers)
     for r in results:
         b = r["bound"]

@@ -29,3 +29,10 @@ def test_the_figures_of_a_hand_made_run(tmp_path):
     assert f.rms == pytest.approx(math.sqrt(sum(v * v for v in inside) / 251))
     assert f.arm_travel == pytest.approx(4 * 2.5) and f.leg_travel == pytest.approx(4 * 2.5)
     assert f.ball == pytest.approx(0.5)
+
+
+def test_the_pushes_print_exactly_on_their_grid_and_the_bound_to_two_decimals():
+    from studies.balance_table import _cell
+    push = {"forward": 1.625, "backward": -0.75, "bound": {"forward": 2.2071, "backward": -0.9306}}
+    assert _cell(push) == "+1.625 / -0.75" and _cell(push, "bound") == "+2.21 / -0.93"
+    assert _cell({"forward": 2.0, "backward": -0.9375}) == "+2.0 / -0.9375" and _cell(None) == "-"

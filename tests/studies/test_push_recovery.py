@@ -55,6 +55,24 @@ def test_the_bound_is_the_lipms_largest_impulse_both_ways():
     assert bound.forward > 0 > bound.backward
 
 
+def test_the_bisection_passes_the_controllers_overrides_to_every_trial():
+    run, calls = threshold_run(1.0, -1.0)
+    overrides = tuple(pr.CONTROLLERS["best_pid"][1].items())
+    pr.bisect(run, "push", "simulation", 2.5, 1, overrides=overrides)
+    assert calls and all(c.overrides == overrides for c in calls)
+    assert dict(overrides)["pid_antiwindup.K_P"] == pytest.approx(0.0021, abs=1e-4)      # README "Studies"
+
+
+def test_the_rows_of_each_set_and_controller():
+    rows = pr.push_rows(["simulation", "reality"], ["nocontrol", "balance", "best_pid:simulation"])
+    assert rows == [("pid", "simulation-nocontrol", 2.5), ("balance", "simulation", 2.5), ("best_pid", "simulation", 2.5),
+                    ("pid", "simulation-nocontrol", 1.9), ("balance", "simulation", 1.9), ("best_pid", "simulation", 1.9),
+                    ("pid", "reality-nocontrol", 2.5), ("balance", "reality", 2.5),
+                    ("pid", "reality-nocontrol", 2.8), ("balance", "reality", 2.8)]
+    with pytest.raises(SystemExit, match="unknown controller 'lqr'"):
+        pr.push_rows(["simulation"], ["lqr"])
+
+
 def test_the_kicks_start_of_each_set():
     assert (pr.kick_start("simulation"), pr.kick_start("reality-nocontrol")) == (1.9, 2.8)
 
@@ -65,3 +83,6 @@ def test_a_real_trial_survives_a_small_push_and_falls_under_a_large_one(project_
     assert pr.fell(project_ssp, pr.Trial("push", "reality-nocontrol", 2.5, 3.0))
     x, v, height, lever = pr.state_at_push(project_ssp, "push", "reality-nocontrol", 2.5)
     assert 0.25 < height < 0.28 and 1.1 < lever < 1.5 and abs(x) < 0.02
+    # a controller's overrides reach the trial: K_P beyond its range is refused
+    with pytest.raises(Exception, match="K_P"):
+        pr.fell(project_ssp, pr.Trial("push", "reality", 2.5, 0.5, (("pid_antiwindup.K_P", -1.0),)))
