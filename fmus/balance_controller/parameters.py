@@ -42,7 +42,7 @@ def _p(default, unit, description, low, high):
 
 @dataclass(frozen=True)
 class BalanceParameters:
-    """Defaults: the "simulation" and "reality" sets (the same gains; README.md says how they were found)."""
+    """Defaults: the "simulation" set (README.md says how they were found; "reality" yields less)."""
 
     enabled: bool = field(default=True, metadata={"description": "Control on; false: every target is its "
                                                                  "feed-forward (one step late, as the PID's)"})
@@ -133,5 +133,8 @@ def parameter_fields() -> tuple[dataclasses.Field, ...]:
     return dataclasses.fields(BalanceParameters)
 
 
-PARAMETER_SETS: dict[str, BalanceParameters] = {"simulation": BalanceParameters(), "reality": BalanceParameters()}
+# reality: a softer yield (pitch 50, roll 10 rad/(m.s)) keeps the support leg's travel below no control's
+# (14.5 against 14.8 deg; 17.6 with the simulation set's 100 / 100, from a 12-run grid, README.md)
+PARAMETER_SETS: dict[str, BalanceParameters] = {"simulation": BalanceParameters(),
+                                                "reality": BalanceParameters(admittance_gain=50.0, roll_gain=10.0)}
 OFF = BalanceParameters(enabled=False)
