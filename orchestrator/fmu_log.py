@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import sys
-from ctypes import byref
 from dataclasses import dataclass
 from typing import Callable
 
 from fmpy import calloc, free
 from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
-from fmpy.logging import addLoggerProxy
 
 STATUS_NAMES = ("ok", "warning", "discard", "error", "fatal", "pending")
 FMI2_WARNING, FMI2_ERROR = 1, 3
@@ -32,6 +30,11 @@ def _to_stderr(line: str) -> None:
     print(line, file=sys.stderr)
 
 
+def _unformat(text: str) -> str:
+    """A printf format without arguments as printf prints it: '%%' is '%'."""
+    return text.replace("%%", "%") if "%" in text else text
+
+
 class FmuLog:
     """One logger for every instance of a run (the instance name tells them apart)."""
 
@@ -43,8 +46,12 @@ class FmuLog:
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._receive)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        # FMPy's native proxy expands printf-style arguments before Python sees the message
-        addLoggerProxy(byref(self._callbacks))
+        # No FMPy logger proxy (fmpy.logging.addLoggerProxy): it keeps the Python callback in one
+        # process-wide C pointer, so the newest FmuLog received every instance's messages and, once
+        # that FmuLog was freed, the next message from an older instance called freed memory (a
+        # segfault). Each instance here calls its own log's callback; the message is the format
+        # string itself, which FMUs without printf arguments (ours: the status shim doubles '%')
+        # give as the text.
 
     @property
     def callbacks(self) -> fmi2CallbackFunctions:
@@ -53,7 +60,7 @@ class FmuLog:
     def _receive(self, _env, instance: bytes, status: int, category: bytes, text: bytes) -> None:
         message = LogMessage(instance.decode(errors="replace") if instance else "", status,
                              category.decode(errors="replace") if category else "",
-                             text.decode(errors="replace") if text else "")
+                             _unformat(text.decode(errors="replace")) if text else "")
         self.messages.append(message)
         if self.show is not None and status >= self.min_status:
             self.show(str(message))

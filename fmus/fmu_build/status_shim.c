@@ -800,9 +800,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     pthread_once(&inner_once, load_inner);
     if (inner_load_error[0] || !inner.Instantiate) {
-        if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal, "logStatusFatal",
-                              inner_load_error[0] ? inner_load_error : "status shim: not loaded");
+        log_verbatim(functions, instanceName, fmi2Fatal, "logStatusFatal",
+                     inner_load_error[0] ? inner_load_error : "status shim: not loaded");
         return NULL;
     }
     if (!functions) return NULL;
