@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from operator import itemgetter
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,7 @@ MOMENT_OUTPUTS = ("M.arm_l", "M.arm_r", "M.leg", "M.body", "M.static", "M.total"
 OUTPUT_NAMES = MOMENT_OUTPUTS + ("zmp.model", "zmp.cart_table", "zmp.fsr", "zmp.rigid_body", "zmp.rigid_body_y",
                                  "com.x", "com.z")
 KICKING_SIDE = "R"
+_INPUT_SET = frozenset(INPUT_NAMES)
 
 
 def start_inputs() -> dict[str, float]:
@@ -151,6 +153,13 @@ class TorqueModel:
 
     # --- inputs ----------------------------------------------------------------------------------
     def _accept(self, inputs: Mapping[str, float]) -> None:
+        # the usual call (the FMU's, the direct loop's): known names, all Python floats, all finite
+        # (their sum is); anything else takes the checks below, which name the culprit
+        if inputs.keys() <= _INPUT_SET and all(type(v) is float for v in inputs.values()):
+            total = sum(inputs.values())
+            if total - total == 0.0:
+                self.inputs.update(inputs)
+                return
         unknown = sorted(set(inputs) - set(INPUT_NAMES))
         if unknown:
             raise ValueError(f"torque_model: unknown inputs {unknown}; the inputs are q.<Joint> (24 joints), "
@@ -165,7 +174,7 @@ class TorqueModel:
         self.inputs.update(checked)
 
     def _vector(self, names) -> np.ndarray:
-        return np.array([self.inputs[n] for n in names])
+        return np.array(itemgetter(*names)(self.inputs))
 
     # --- the model -------------------------------------------------------------------------------
     def _rest_outputs(self) -> dict[str, float]:

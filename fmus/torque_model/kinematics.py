@@ -44,6 +44,7 @@ class NaoKinematics:
             column = pin.getJointJacobian(model, self.data, j, pin.ReferenceFrame.LOCAL)[3:6, model.joints[j].idx_v]
             self._axis_local[name] = column / np.linalg.norm(column)
         self.q = q0.copy()
+        self.placement = object()      # a new token at every place(): what caches of derived values compare
         self.place(np.array([robot.keyframe_pose("stand")[n] for n in robot.JOINT_NAMES]))
 
     # the model is the shared MJCF and the data scratch space: a state (FMU rollback, copies)
@@ -54,6 +55,7 @@ class NaoKinematics:
     def __setstate__(self, state: dict) -> None:
         self.__init__(state["description_dir"])
         self.q = state["q"]
+        self.placement = object()
         pin.computeJointJacobians(self.model, self.data, self.q)
         pin.updateFramePlacements(self.model, self.data)
         pin.centerOfMass(self.model, self.data, self.q, False)
@@ -71,6 +73,7 @@ class NaoKinematics:
     def place(self, joint_angles: np.ndarray) -> None:
         """Forward kinematics, frames, joint Jacobians and the CoM at the measured angles."""
         self.q = self.configuration(joint_angles)
+        self.placement = object()
         pin.computeJointJacobians(self.model, self.data, self.q)   # also the joint placements
         pin.updateFramePlacements(self.model, self.data)
         pin.centerOfMass(self.model, self.data, self.q, False)
@@ -91,6 +94,10 @@ class NaoKinematics:
         """(a point on the joint's rotation axis, its unit direction), world coordinates."""
         placement = self.data.oMi[self.joint_id[joint]]
         return placement.translation.copy(), placement.rotation @ self._axis_local[joint]
+
+    def axis_local(self, joint: str) -> np.ndarray:
+        """The unit rotation axis of `joint` in its own frame."""
+        return self._axis_local[joint]
 
     def frame(self, name: str) -> pin.SE3:
         return self.data.oMf[self.frame_id[name]]

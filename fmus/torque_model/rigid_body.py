@@ -47,8 +47,10 @@ IMU_FRAME = "imu"
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b of two 3-vectors, as np.cross computes it, without its general-shape overhead
-    (five per step on the hot path)."""
-    return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+    (five per step on the hot path): in Python floats, the same IEEE products and differences."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
 # Near a singular pose the foot constraint's correction of the tracked accelerations grows as
@@ -99,8 +101,10 @@ class RigidBodyZmp:
         self.low_pass_imu = ButterworthLowPass(crossover, dt)
         model = kinematics.model
         self.leg_v = np.array([model.joints[kinematics.joint_id[n]].idx_v for n in SUPPORT_LEG])
-        self.coupled_v = [(model.joints[kinematics.joint_id[b]].idx_v, model.joints[kinematics.joint_id[a]].idx_v)
-                          for b, a in aldebaran.COUPLED_JOINTS.items()]
+        coupled = aldebaran.COUPLED_JOINTS.items()          # follower: leader
+        self.followers = np.array([model.joints[kinematics.joint_id[b]].idx_v for b, _ in coupled])
+        self.leaders = np.array([model.joints[kinematics.joint_id[a]].idx_v for _, a in coupled])
+        self._zero_nv = np.zeros(model.nv)
         imu = model.frames[kinematics.frame_id[IMU_FRAME]]
         if imu.parentJoint != model.getJointId("root"):
             raise ValueError("the IMU frame must be fixed to the torso (the free-flyer base)")
@@ -112,7 +116,8 @@ class RigidBodyZmp:
         self.left_contacts = contact_points("L")
         self.right_contacts = contact_points("R")
         self.unclamped = np.zeros(2)
-        self.polygon = convex_hull(self.left_contacts[:, :2])
+        self.left_polygon = convex_hull(self.left_contacts[:, :2])
+        self.polygon = self.left_polygon
 
     def __call__(self, joint_angles: np.ndarray, acc: np.ndarray, gyro: np.ndarray) -> np.ndarray:
         """ZMP (x, y) in the ankle frame; `kinematics` must be placed at `joint_angles`."""
@@ -120,17 +125,21 @@ class RigidBodyZmp:
         model, data, q = kin.model, kin.data, kin.q
         _, rates, accelerations = self.tracker(joint_angles)
         foot = pin.getFrameJacobian(model, data, kin.support_frame, pin.ReferenceFrame.LOCAL)
-        base, joints = foot[:, :6], foot[:, 6:]
+        joints = foot[:, 6:]
+        # the foot's Jacobian in the free-flyer's six columns is the action matrix foot <- base:
+        # its inverse is the action matrix base <- foot (no 6x6 solve)
+        world_M_base = data.oMi[1]
+        base_from_foot = world_M_base.actInv(data.oMf[kin.support_frame]).toActionMatrix()
 
         v = np.zeros(model.nv)
         v[kin.v_index] = rates
-        v[:6] = np.linalg.solve(base, -(joints @ v[6:]))
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        v[:6] = base_from_foot @ -(joints @ v[6:])
+        pin.forwardKinematics(model, data, q, v, self._zero_nv)
         drift = pin.getFrameAcceleration(model, data, kin.support_frame, pin.ReferenceFrame.LOCAL).vector
 
         a = np.zeros(model.nv)
         a[kin.v_index] = accelerations
-        kinematic_base = np.linalg.solve(base, -(drift + joints @ a[6:]))
+        kinematic_base = base_from_foot @ -(drift + joints @ a[6:])
         gyro = self.imu_in_base.rotation @ np.asarray(gyro, dtype=float)
         if self.previous_gyro is None:
             self.previous_gyro = gyro
@@ -139,20 +148,20 @@ class RigidBodyZmp:
         if self.base_motion == "kinematic":
             a[:6] = kinematic_base
         else:
-            imu_linear = self._imu_base_linear(np.asarray(acc, dtype=float), v, angular_acceleration)
+            rotation = world_M_base.rotation                              # world <- base
+            imu_linear = self._imu_base_linear(np.asarray(acc, dtype=float), v, angular_acceleration, rotation)
             if self.base_motion == "complementary":
-                imu_linear = self._complementary(kinematic_base[:3], imu_linear)
+                imu_linear = self._complementary(kinematic_base[:3], imu_linear, rotation)
             a[:3], a[3:6] = imu_linear, angular_acceleration
-            measured_leg = a[self.leg_v].copy()
+            measured_leg = a[self.leg_v]
             a[self.leg_v] = 0.0
             a[self.leg_v] = support_leg_accelerations(foot[:, self.leg_v], -(drift + foot @ a), measured_leg)
-            for follower, leader in self.coupled_v:
-                a[follower] = a[leader]
+            a[self.followers] = a[self.leaders]
 
         tau = pin.rnea(model, data, q, v, a)
-        world_M_base = data.oMi[1]
-        force = world_M_base.rotation @ tau[:3]
-        moment = world_M_base.rotation @ tau[3:6] + cross(world_M_base.translation, force)
+        rotation = world_M_base.rotation
+        force = rotation @ tau[:3]
+        moment = rotation @ tau[3:6] + cross(world_M_base.translation, force)
         if force[2] > MIN_NORMAL_FORCE:
             # moment about the world origin, the floor point under the ankle (ankle frame x, y)
             zmp = np.array([-moment[1] / force[2], moment[0] / force[2]])
@@ -164,19 +173,18 @@ class RigidBodyZmp:
             zmp = clamp_to_polygon(zmp, self.support_polygon())
         return zmp
 
-    def _complementary(self, kinematic: np.ndarray, imu: np.ndarray) -> np.ndarray:
+    def _complementary(self, kinematic: np.ndarray, imu: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """Sagittal (world x, z): kinematic below the crossover + IMU above; lateral (world y):
         IMU alone, because the foot rolls on the edges of its narrow sole, where the
-        flat-foot constraint is wrong."""
-        rotation = self.kinematics.data.oMi[1].rotation          # world <- base
+        flat-foot constraint is wrong. `rotation`: world <- base."""
         blended = rotation @ (self.low_pass_kinematic(kinematic) + imu - self.low_pass_imu(imu))
         blended[1] = (rotation @ imu)[1]
         return rotation.T @ blended
 
-    def _imu_base_linear(self, acc: np.ndarray, v: np.ndarray, angular_acceleration: np.ndarray) -> np.ndarray:
+    def _imu_base_linear(self, acc: np.ndarray, v: np.ndarray, angular_acceleration: np.ndarray,
+                         rotation: np.ndarray) -> np.ndarray:
         """Pinocchio's base linear acceleration (d/dt of the base-frame velocity) from the
-        accelerometer's specific force f = R^T (a_imu - g)."""
-        rotation = self.kinematics.data.oMi[1].rotation
+        accelerometer's specific force f = R^T (a_imu - g); `rotation`: world <- base."""
         r = self.imu_in_base.translation
         omega = v[3:6]
         imu_point = self.imu_in_base.rotation @ acc + rotation.T @ self.gravity
@@ -189,10 +197,10 @@ class RigidBodyZmp:
         right = self.kinematics.frame("RFoot")
         points = right.rotation @ self.right_contacts.T
         points = points.T + right.translation
-        contacts = [self.left_contacts[:, :2]]
         if points[:, 2].min() < self.contact_height:
-            contacts.append(points[:, :2])
-        self.polygon = convex_hull(np.vstack(contacts))
+            self.polygon = convex_hull(np.vstack((self.left_contacts[:, :2], points[:, :2])))
+        else:
+            self.polygon = self.left_polygon          # the left sole alone: the same hull every time
         return self.polygon
 
     # --- state (the core protocol's get_state/set_state, via TorqueModel) ----------------------

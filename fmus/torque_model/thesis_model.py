@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from functools import cache
 
 from ..nao_description import aldebaran
 
@@ -40,11 +41,13 @@ def dalembert_moment(inertia: float, angular_acceleration: float) -> float:
     return -inertia * angular_acceleration
 
 
+@cache            # the A.2 constants: read once, not every 10 ms
 def _yy_zz(body: str) -> tuple[float, float]:
     ixx, iyy, izz, *_ = aldebaran.part_inertial(body).inertia
     return iyy, izz
 
 
+@cache
 def _mass(body: str) -> float:
     return aldebaran.part_inertial(body).mass
 
