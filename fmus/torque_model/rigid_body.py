@@ -38,7 +38,7 @@ from ..fmu_runtime.state_fields import StateReader, copied
 from ..nao_description import aldebaran
 from .filters import ButterworthLowPass, ConstantAccelerationTracker
 from .kinematics import SUPPORT_LEG, NaoKinematics
-from .support_polygon import clamp_to_polygon, convex_hull
+from .support_polygon import clamp_to_polygon, convex_hull, inside_polygon
 
 BASE_MOTIONS = ("complementary", "imu", "kinematic")
 MIN_NORMAL_FORCE = 1.0          # N; below it the floor carries (next to) nothing
@@ -117,6 +117,7 @@ class RigidBodyZmp:
         self.right_contacts = contact_points("R")
         self.unclamped = np.zeros(2)
         self.left_polygon = convex_hull(self.left_contacts[:, :2])
+        self._left_vertices = [tuple(v) for v in self.left_polygon.tolist()]
         self.polygon = self.left_polygon
 
     def __call__(self, joint_angles: np.ndarray, acc: np.ndarray, gyro: np.ndarray) -> np.ndarray:
@@ -170,8 +171,17 @@ class RigidBodyZmp:
             zmp = kin.com()[:2]
         self.unclamped = zmp
         if self.clamp:
-            zmp = clamp_to_polygon(zmp, self.support_polygon())
+            zmp = self._clamped(zmp)
         return zmp
+
+    def _clamped(self, zmp: np.ndarray) -> np.ndarray:
+        """clamp_to_polygon(zmp, support_polygon()), the same result: a point inside the left sole's
+        hull lies inside every support polygon (each contains it), so then the hull of both soles is
+        left to be made when it is asked for (`polygon`)."""
+        self._place_right_sole()
+        if inside_polygon(zmp.tolist(), self._left_vertices):
+            return zmp.copy()
+        return clamp_to_polygon(zmp, self.polygon)
 
     def _complementary(self, kinematic: np.ndarray, imu: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """Sagittal (world x, z): kinematic below the crossover + IMU above; lateral (world y):
@@ -194,14 +204,29 @@ class RigidBodyZmp:
     def support_polygon(self) -> np.ndarray:
         """Hull of the left sole's contact points and, when on the floor, the right sole's
         (kinematics placed at the current angles)."""
+        self._place_right_sole()
+        return self.polygon
+
+    def _place_right_sole(self) -> None:
+        """The right sole's contact points at the current placement: the polygon's points."""
         right = self.kinematics.frame("RFoot")
         points = right.rotation @ self.right_contacts.T
         points = points.T + right.translation
         if points[:, 2].min() < self.contact_height:
-            self.polygon = convex_hull(np.vstack((self.left_contacts[:, :2], points[:, :2])))
+            self._polygon, self._right_sole = None, points[:, :2]     # the hull when asked for
         else:
-            self.polygon = self.left_polygon          # the left sole alone: the same hull every time
-        return self.polygon
+            self._polygon, self._right_sole = self.left_polygon, None  # the left sole alone: always the same
+
+    @property
+    def polygon(self) -> np.ndarray:
+        """The last support polygon (counter-clockwise vertices)."""
+        if self._polygon is None:
+            self._polygon = convex_hull(np.vstack((self.left_contacts[:, :2], self._right_sole)))
+        return self._polygon
+
+    @polygon.setter
+    def polygon(self, vertices: np.ndarray) -> None:
+        self._polygon, self._right_sole = vertices, None
 
     # --- state (the core protocol's get_state/set_state, via TorqueModel) ----------------------
     STATE_KEYS = ("tracker", "low_pass_kinematic", "low_pass_imu", "previous_gyro", "unclamped", "polygon")

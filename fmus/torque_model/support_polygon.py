@@ -15,7 +15,7 @@ def _cross(o, a, b) -> float:
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise hull vertices of 2-D points (Andrew's monotone chain)."""
-    pts = sorted({(float(x), float(y)) for x, y in np.asarray(points)[:, :2]})
+    pts = sorted({(x, y) for x, y, *_ in np.asarray(points, dtype=float).tolist()})
     if len(pts) < 3:
         return np.array(pts)
     lower: list = []
@@ -31,6 +31,13 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
+def inside_polygon(point, vertices) -> bool:
+    """`point` (x, y) lies inside or on the counter-clockwise convex polygon of >= 3 `vertices`
+    (sequences of floats: Python floats, the same arithmetic as numpy's, much cheaper)."""
+    n = len(vertices)
+    return all(_cross(vertices[i], vertices[(i + 1) % n], point) >= 0 for i in range(n))
+
+
 def clamp_to_polygon(point: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """`point` if it lies inside the counter-clockwise convex `polygon`, else the nearest
     point of its boundary."""
@@ -40,7 +47,7 @@ def clamp_to_polygon(point: np.ndarray, polygon: np.ndarray) -> np.ndarray:
         raise ValueError("support polygon has no vertices")
     if n == 1:
         return polygon[0].copy()
-    if n >= 3 and all(_cross(polygon[i], polygon[(i + 1) % n], point) >= 0 for i in range(n)):
+    if n >= 3 and inside_polygon(point.tolist(), polygon.tolist()):
         return point.copy()
     best, best_distance = None, np.inf
     for i in range(n if n >= 3 else 1):
