@@ -42,6 +42,8 @@ OUTPUT_NAMES = MOMENT_OUTPUTS + ("zmp.model", "zmp.cart_table", "zmp.fsr", "zmp.
                                  "com.x", "com.z")
 KICKING_SIDE = "R"
 _INPUT_SET = frozenset(INPUT_NAMES)
+_FLOAT = frozenset((float,))
+_LEFT_FSRS = itemgetter(*(f"fsr.L.{f}" for f in aldebaran.FSR_ORDER))
 
 
 def start_inputs() -> dict[str, float]:
@@ -155,7 +157,7 @@ class TorqueModel:
     def _accept(self, inputs: Mapping[str, float]) -> None:
         # the usual call (the FMU's, the direct loop's): known names, all Python floats, all finite
         # (their sum is); anything else takes the checks below, which name the culprit
-        if inputs.keys() <= _INPUT_SET and all(type(v) is float for v in inputs.values()):
+        if inputs.keys() <= _INPUT_SET and set(map(type, inputs.values())) <= _FLOAT:
             total = sum(inputs.values())
             if total - total == 0.0:
                 self.inputs.update(inputs)
@@ -176,6 +178,8 @@ class TorqueModel:
     def _vector(self, names) -> np.ndarray:
         return np.array(itemgetter(*names)(self.inputs))
 
+    _imu = staticmethod(itemgetter(*IMU_INPUTS))          # (acc.x, ..., gyro.z) as Python floats
+
     # --- the model -------------------------------------------------------------------------------
     def _rest_outputs(self) -> dict[str, float]:
         """The start inputs as a robot at rest: no d'Alembert or body moments."""
@@ -187,40 +191,44 @@ class TorqueModel:
         return self._assemble(0.0, 0.0, 0.0, 0.0, static, com, com[0], fsr, rest)
 
     def _evaluate(self) -> dict[str, float]:
-        p, j = self.parameters, self._joint
+        p, j, inputs = self.parameters, self._joint, self.inputs
         q = self._vector(JOINT_INPUTS)
-        acc = self._vector(IMU_INPUTS[:3])
-        gyro = self._vector(IMU_INPUTS[3:])
+        imu = self._imu(inputs)
+        acc, gyro = imu[:3], imu[3:]
         self.kinematics.place(q)
-        com = self.kinematics.com()
+        com = self.kinematics.com().tolist()
         _, q_dd = self.differences(q)                                        # 5.1.6
+        angle, angular_acceleration = q.tolist(), q_dd.tolist()              # Python floats: the same arithmetic
 
         raw = {}
         corrected = p.model == "corrected"
         for side, name in zip(SIDES, ("M.arm_l", "M.arm_r")):
-            gamma, delta = q[j[side + "ElbowYaw"]], q[j[side + "WristYaw"]]
-            alpha_dd, beta_dd = q_dd[j[side + "ShoulderPitch"]], q_dd[j[side + "ElbowRoll"]]
+            gamma, delta = angle[j[side + "ElbowYaw"]], angle[j[side + "WristYaw"]]
+            alpha_dd = angular_acceleration[j[side + "ShoulderPitch"]]
+            beta_dd = angular_acceleration[j[side + "ElbowRoll"]]
             if corrected:
                 r = {**self.body_part_com.arm(side), **self.body_part_com.corrections(side, "arm")}
                 inertias = tm.corrected_arm_inertias(side, r, gamma=gamma, delta=delta)
-                raw[name] = tm.corrected_arm_moment(inertias, alpha_dd, beta_dd, phi=q[j[side + "ShoulderRoll"]],
+                raw[name] = tm.corrected_arm_moment(inertias, alpha_dd, beta_dd, phi=angle[j[side + "ShoulderRoll"]],
                                                     gamma=gamma)
                 continue
             inertias = tm.arm_inertias(side, self.body_part_com.arm(side), gamma=gamma, delta=delta)   # 4.13-4.19
-            raw[name] = tm.arm_moment(inertias, alpha_dd=alpha_dd, beta_dd=beta_dd, phi=q[j[side + "ShoulderRoll"]],
-                                      beta=q[j[side + "ElbowRoll"]])                         # 4.20
+            raw[name] = tm.arm_moment(inertias, alpha_dd=alpha_dd, beta_dd=beta_dd,
+                                      phi=angle[j[side + "ShoulderRoll"]], beta=angle[j[side + "ElbowRoll"]])  # 4.20
         k = KICKING_SIDE
         if corrected:
             leg = tm.corrected_leg_inertias(k, {**self.body_part_com.leg(k), **self.body_part_com.corrections(k, "leg")})
         else:
             leg = tm.leg_inertias(k, self.body_part_com.leg(k))                              # 4.21-4.29
-        raw["M.leg"] = tm.leg_moment(leg, theta_dd=q_dd[j[k + "HipPitch"]], phi_dd=q_dd[j[k + "KneePitch"]],
-                                     psi_dd=q_dd[j[k + "AnklePitch"]])                       # 4.30
+        raw["M.leg"] = tm.leg_moment(leg, theta_dd=angular_acceleration[j[k + "HipPitch"]],
+                                     phi_dd=angular_acceleration[j[k + "KneePitch"]],
+                                     psi_dd=angular_acceleration[j[k + "AnklePitch"]])       # 4.30
         # 4.31: accelerometer axes taken as the ankle frame's; gravity removed along its z
         body = tm.corrected_body_moment if corrected else tm.body_moment
         raw["M.body"] = body(p.m_nao, acc[0], acc[2] - self.g, com[0], com[2])
         self.raw_moments = raw
-        filtered = {name: self.filters[name](value) for name, value in raw.items()}          # 5.1.8
+        filters = self.filters
+        filtered = {name: filters[name](value) for name, value in raw.items()}               # 5.1.8
         static = tm.static_moment(com[0], p.m_without_foot, self.g)                          # 4.32
 
         cart_table = self.cart_table(com[0], com[2])                                         # 3.1
@@ -234,7 +242,7 @@ class TorqueModel:
                               static, com, cart_table, self._fsr_zmp(), rigid)
 
     def _fsr_zmp(self) -> float:
-        left = {f: self.inputs[f"fsr.L.{f}"] for f in aldebaran.FSR_ORDER}
+        left = dict(zip(aldebaran.FSR_ORDER, _LEFT_FSRS(self.inputs)))
         return fsr_zmp(fsr_reference_moment(left, self.g), self.parameters.m_nao, self.g)   # 6.1, 6.2
 
     def _assemble(self, arm_l, arm_r, leg, body, static, com, cart_table, fsr, rigid) -> dict[str, float]:

@@ -24,9 +24,20 @@ class BackwardDifference:
         self._previous_rate = None
 
     def __call__(self, x) -> tuple[np.ndarray, np.ndarray]:
+        if type(x) is float and (self._previous is None or type(self._previous) is float):
+            return self._scalar(x)
         x = np.array(x, dtype=float)
         if self._previous is None:
             self._previous, self._previous_rate = x, np.zeros_like(x)
+        rate = (x - self._previous) / self.dt
+        acceleration = (rate - self._previous_rate) / self.dt
+        self._previous, self._previous_rate = x, rate
+        return rate, acceleration
+
+    def _scalar(self, x: float) -> tuple[float, float]:
+        """A scalar signal in Python floats (the same arithmetic as numpy's 0-d arrays, cheaper)."""
+        if self._previous is None:
+            self._previous, self._previous_rate = x, 0.0
         rate = (x - self._previous) / self.dt
         acceleration = (rate - self._previous_rate) / self.dt
         self._previous, self._previous_rate = x, rate
@@ -46,7 +57,11 @@ class BackwardDifference:
             raise fields.error(f"{fields.path}: previous and previous_rate must both be None or both be set")
 
         def install() -> None:
-            self._previous, self._previous_rate = previous, rate
+            if shape == ():               # a scalar signal continues in Python floats
+                self._previous, self._previous_rate = (None, None) if previous is None else \
+                    (float(previous), float(rate))
+            else:
+                self._previous, self._previous_rate = previous, rate
 
         return install
 

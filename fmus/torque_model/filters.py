@@ -52,7 +52,8 @@ class FirstOrderLowPass:
         self.state = None if initial is None else _as_state(initial)
 
     def __call__(self, x):
-        x = _as_state(x)           # scalars stay Python floats: the same arithmetic, less overhead
+        if type(x) is not float:
+            x = _as_state(x)       # scalars stay Python floats: the same arithmetic, less overhead
         if self.state is None:
             self.state = x
         else:
@@ -110,6 +111,22 @@ class ButterworthLowPass:
         self._z = [b1 * x - a1 * y + z2, b2 * x - a2 * y]
         return y if isinstance(y, float) else y.copy()
 
+    def channels(self, x: tuple[float, ...]) -> tuple[float, ...]:
+        """`self(x)` of a few channels given as Python floats, channel by channel in floats (the same
+        IEEE operations as the array path, without numpy's per-call overhead); the memory stays arrays."""
+        if self._z is None:
+            self._rest(np.array(x, dtype=float))
+        b0, b1, b2 = self.b
+        a1, a2 = self.a
+        y, z1_new, z2_new = [], [], []
+        for xi, z1, z2 in zip(x, self._z[0].tolist(), self._z[1].tolist()):
+            yi = b0 * xi + z1
+            y.append(yi)
+            z1_new.append(b1 * xi - a1 * yi + z2)
+            z2_new.append(b2 * xi - a2 * yi)
+        self._z = [np.array(z1_new), np.array(z2_new)]
+        return tuple(y)
+
     STATE_KEYS = ("z1", "z2")
 
     def get_state(self) -> dict:
@@ -140,6 +157,8 @@ class ConstantAccelerationTracker:
         self.dt = dt
         self.transition = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
         self.gain = self.steady_state_gain(dt, jerk_psd, resolution * resolution / 12.0)
+        # predict and correct in one: x_k = (I - K H) F x_(k-1) + K z_k, H = (1, 0, 0)
+        self._update_t = ((np.eye(3) - np.outer(self.gain, (1.0, 0.0, 0.0))) @ self.transition).T
         self.state = None              # (channels, 3)
 
     @staticmethod
@@ -166,9 +185,9 @@ class ConstantAccelerationTracker:
             self.state = np.zeros((measured.size, 3))
             self.state[:, 0] = measured
             return measured.copy(), np.zeros(measured.size), np.zeros(measured.size)
-        predicted = self.state @ self.transition.T
-        self.state = predicted + np.outer(measured - predicted[:, 0], self.gain)
-        return self.state[:, 0].copy(), self.state[:, 1].copy(), self.state[:, 2].copy()
+        self.state = state = self.state @ self._update_t + np.multiply.outer(measured, self.gain)
+        # views: a step rebinds the state, never changes it in place
+        return state[:, 0], state[:, 1], state[:, 2]
 
     STATE_KEYS = ("state",)
 

@@ -17,6 +17,8 @@ import pinocchio as pin
 from ..nao_description import aldebaran, robot
 
 SUPPORT_FOOT = "LFoot"
+# the bodies of the A.2 table (aldebaran.part_inertial's names)
+PARTS = aldebaran.CENTRAL_PARTS + tuple(side + part for side in "LR" for part in aldebaran.SIDE_PARTS)
 SUPPORT_LEG = ("LHipYawPitch", "LHipRoll", "LHipPitch", "LKneePitch", "LAnklePitch", "LAnkleRoll")
 
 
@@ -29,6 +31,7 @@ class NaoKinematics:
     def __init__(self, description_dir: Path | None = None) -> None:
         self.description_dir = description_dir
         self.model = model = robot.load_pinocchio(description_dir)
+        self.com_frame = self._add_com_frames(model)
         self.data = model.createData()
         self.joint_id = {name: model.getJointId(name) for name in robot.JOINT_NAMES}
         self.q_index = np.array([model.joints[self.joint_id[n]].idx_q for n in robot.JOINT_NAMES])
@@ -38,6 +41,7 @@ class NaoKinematics:
         self.world_M_ankle = pin.SE3(np.eye(3), np.array([0.0, 0.0, aldebaran.FOOT_HEIGHT]))
         # each joint's axis in its own frame (the angular part of its motion subspace)
         q0 = pin.neutral(model)
+        self._neutral = q0.copy()
         pin.computeJointJacobians(model, self.data, q0)
         self._axis_local = {}
         for name, j in self.joint_id.items():
@@ -46,6 +50,20 @@ class NaoKinematics:
         self.q = q0.copy()
         self.placement = object()      # a new token at every place(): what caches of derived values compare
         self.place(np.array([robot.keyframe_pose("stand")[n] for n in robot.JOINT_NAMES]))
+
+    @staticmethod
+    def _add_com_frames(model: pin.Model) -> dict[str, int]:
+        """A frame at each part's CoM (A.2 table, in the part's own frame), named '<part>_com', so that
+        Pinocchio places them with the other frames; {part: frame id}."""
+        frames = {}
+        for frame in list(model.frames):
+            if frame.type != pin.FrameType.BODY or frame.name not in PARTS:
+                continue
+            com = pin.SE3(np.eye(3), np.array(aldebaran.part_inertial(frame.name).com))
+            frames[frame.name] = model.addFrame(pin.Frame(f"{frame.name}_com", frame.parentJoint, frame.parentFrame,
+                                                          frame.placement * com, pin.FrameType.OP_FRAME),
+                                                append_inertia=False)    # a marker: no mass moves
+        return frames
 
     # the model is the shared MJCF and the data scratch space: a state (FMU rollback, copies)
     # needs only the configuration; the model is rebuilt from the file
@@ -63,20 +81,21 @@ class NaoKinematics:
     def configuration(self, joint_angles: np.ndarray) -> np.ndarray:
         """Pinocchio configuration: the joint angles, base placed with the support foot flat."""
         model, data = self.model, self.data
-        q = pin.neutral(model)
+        q = self._neutral.copy()
         q[self.q_index] = joint_angles
-        pin.framesForwardKinematics(model, data, q)          # base at the origin
-        world_M_base = self.world_M_ankle * data.oMf[self.support_frame].inverse()
+        pin.forwardKinematics(model, data, q)                # base at the origin
+        world_M_base = self.world_M_ankle * pin.updateFramePlacement(model, data, self.support_frame).inverse()
         q[0:7] = pin.SE3ToXYZQUAT(world_M_base)
         return q
 
     def place(self, joint_angles: np.ndarray) -> None:
         """Forward kinematics, frames, joint Jacobians and the CoM at the measured angles."""
-        self.q = self.configuration(joint_angles)
+        self.q = q = self.configuration(joint_angles)
         self.placement = object()
-        pin.computeJointJacobians(self.model, self.data, self.q)   # also the joint placements
-        pin.updateFramePlacements(self.model, self.data)
-        pin.centerOfMass(self.model, self.data, self.q, False)
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)            # also the joint placements
+        pin.updateFramePlacements(model, data)
+        pin.centerOfMass(model, data, pin.KinematicLevel.POSITION, False)   # from those placements
 
     # --- what the thesis' modules read (after place) -----------------------------------------
     def to_ankle(self, world_point: np.ndarray) -> np.ndarray:
@@ -88,7 +107,7 @@ class NaoKinematics:
 
     def part_com(self, body: str) -> np.ndarray:
         """CoM of one part (A.2 table, its own frame) in world coordinates."""
-        return self.data.oMf[self.frame_id[body]].act(np.array(aldebaran.part_inertial(body).com))
+        return self.data.oMf[self.com_frame[body]].translation.copy()
 
     def joint_axis(self, joint: str) -> tuple[np.ndarray, np.ndarray]:
         """(a point on the joint's rotation axis, its unit direction), world coordinates."""

@@ -31,6 +31,7 @@ From the measured signals only (joint angles, torso IMU):
 
 from __future__ import annotations
 
+import eigenpy
 import numpy as np
 import pinocchio as pin
 
@@ -45,12 +46,34 @@ MIN_NORMAL_FORCE = 1.0          # N; below it the floor carries (next to) nothin
 IMU_FRAME = "imu"
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of two 3-vectors, as np.cross computes it, without its general-shape overhead
-    (five per step on the hot path): in Python floats, the same IEEE products and differences."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+# three-vectors and 3x3 matrices as Python floats and lists (the per-step arithmetic of a few
+# products each, where numpy's call overhead would dominate)
+def cross(a, b) -> list[float]:
+    """a x b of two 3-vectors, as np.cross computes it."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
+
+
+def _rotate(rotation, x) -> list[float]:
+    """rotation @ x (rotation: three rows)."""
+    x0, x1, x2 = x
+    return [r0 * x0 + r1 * x1 + r2 * x2 for r0, r1, r2 in rotation]
+
+
+def _rotate_back(rotation, x) -> list[float]:
+    """rotation.T @ x."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
+    x0, x1, x2 = x
+    return [r00 * x0 + r10 * x1 + r20 * x2, r01 * x0 + r11 * x1 + r21 * x2, r02 * x0 + r12 * x1 + r22 * x2]
+
+
+def _add(a, b) -> list[float]:
+    return [x + y for x, y in zip(a, b)]
+
+
+def _subtract(a, b) -> list[float]:
+    return [x - y for x, y in zip(a, b)]
 
 
 # Near a singular pose the foot constraint's correction of the tracked accelerations grows as
@@ -69,12 +92,10 @@ def support_leg_accelerations(leg: np.ndarray, demand: np.ndarray, measured: np.
     solution amplifies the signals' inconsistency. That is a limit of the method, not of the
     robot: there the directions the constraint hardly determines keep the leg's own tracked
     (`measured`) accelerations, and the constraint corrects the rest (truncated least squares)."""
-    try:
-        solved = np.linalg.solve(leg, demand)
-        if max(map(abs, (solved - measured).tolist())) <= LEG_CORRECTION_LIMIT:    # a list: cheaper at 6
-            return solved
-    except np.linalg.LinAlgError:
-        pass
+    solved = eigenpy.PartialPivLU(leg).solve(demand)     # Eigen's LU: np.linalg.solve's, without its overhead
+    # a list: cheaper at 6; NaN (a singular matrix) fails the test
+    if max(map(abs, (solved - measured).tolist())) <= LEG_CORRECTION_LIMIT:
+        return solved
     correction, *_ = np.linalg.lstsq(leg, demand - leg @ measured, rcond=LEG_RCOND)
     return measured + correction
 
@@ -112,94 +133,105 @@ class RigidBodyZmp:
         # that is not Python (the ecos command line)
         self.imu_in_base = pin.SE3(imu.placement)
         self.gravity = model.gravity.linear.copy()
+        self._imu_rotation = self.imu_in_base.rotation.tolist()          # base <- IMU
+        self._imu_offset = self.imu_in_base.translation.tolist()
+        self._gravity = self.gravity.tolist()
+        if not np.array_equal(kinematics.v_index, np.arange(6, model.nv)):
+            raise ValueError("the joints' velocity indices must follow the free-flyer's, in robot.JOINT_NAMES order")
         self.previous_gyro = None
         self.left_contacts = contact_points("L")
         self.right_contacts = contact_points("R")
-        self.unclamped = np.zeros(2)
+        self._right_contact_list = [tuple(c) for c in self.right_contacts.tolist()]
+        self.unclamped = (0.0, 0.0)
         self.left_polygon = convex_hull(self.left_contacts[:, :2])
         self._left_vertices = [tuple(v) for v in self.left_polygon.tolist()]
         self.polygon = self.left_polygon
 
-    def __call__(self, joint_angles: np.ndarray, acc: np.ndarray, gyro: np.ndarray) -> np.ndarray:
-        """ZMP (x, y) in the ankle frame; `kinematics` must be placed at `joint_angles`."""
+    def __call__(self, joint_angles: np.ndarray, acc, gyro) -> np.ndarray:
+        """ZMP (x, y) in the ankle frame; `kinematics` must be placed at `joint_angles`.
+        Three-vectors (the IMU's, the base's) are Python floats here: a handful of products each,
+        which numpy's per-call overhead would cost ten times over."""
         kin = self.kinematics
-        model, data, q = kin.model, kin.data, kin.q
+        model, data, q, foot_frame = kin.model, kin.data, kin.q, kin.support_frame
         _, rates, accelerations = self.tracker(joint_angles)
-        foot = pin.getFrameJacobian(model, data, kin.support_frame, pin.ReferenceFrame.LOCAL)
+        foot = pin.getFrameJacobian(model, data, foot_frame, pin.ReferenceFrame.LOCAL)
         joints = foot[:, 6:]
         # the foot's Jacobian in the free-flyer's six columns is the action matrix foot <- base:
         # its inverse is the action matrix base <- foot (no 6x6 solve)
         world_M_base = data.oMi[1]
-        base_from_foot = world_M_base.actInv(data.oMf[kin.support_frame]).toActionMatrix()
+        base_from_foot = world_M_base.actInv(data.oMf[foot_frame]).toActionMatrix()
 
-        v = np.zeros(model.nv)
-        v[kin.v_index] = rates
-        v[:6] = base_from_foot @ -(joints @ v[6:])
+        v = np.empty(model.nv)
+        v[6:] = rates                                   # the joints' velocity indices follow the base's
+        v[:6] = base_from_foot @ -(joints @ rates)
         pin.forwardKinematics(model, data, q, v, self._zero_nv)
-        drift = pin.getFrameAcceleration(model, data, kin.support_frame, pin.ReferenceFrame.LOCAL).vector
+        drift = pin.getFrameAcceleration(model, data, foot_frame, pin.ReferenceFrame.LOCAL).vector
 
-        a = np.zeros(model.nv)
-        a[kin.v_index] = accelerations
-        kinematic_base = base_from_foot @ -(drift + joints @ a[6:])
-        gyro = self.imu_in_base.rotation @ np.asarray(gyro, dtype=float)
-        if self.previous_gyro is None:
-            self.previous_gyro = gyro
-        angular_acceleration = (gyro - self.previous_gyro) / self.dt      # backward difference
+        a = np.empty(model.nv)
+        a[6:] = accelerations
+        gyro = _rotate(self._imu_rotation, gyro)                           # base axes
+        previous = self.previous_gyro if self.previous_gyro is not None else gyro
+        dt = self.dt
+        angular_acceleration = tuple((now - before) / dt for now, before in zip(gyro, previous))  # backward difference
         self.previous_gyro = gyro
         if self.base_motion == "kinematic":
-            a[:6] = kinematic_base
+            a[:6] = base_from_foot @ -(drift + joints @ accelerations)
         else:
-            rotation = world_M_base.rotation                              # world <- base
-            imu_linear = self._imu_base_linear(np.asarray(acc, dtype=float), v, angular_acceleration, rotation)
+            rotation = world_M_base.rotation.tolist()                       # world <- base
+            v_base = v[:6].tolist()
+            imu_linear = self._imu_base_linear(acc, v_base, angular_acceleration, rotation)
             if self.base_motion == "complementary":
-                imu_linear = self._complementary(kinematic_base[:3], imu_linear, rotation)
+                kinematic_linear = (base_from_foot[:3] @ -(drift + joints @ accelerations)).tolist()
+                imu_linear = self._complementary(kinematic_linear, imu_linear, rotation)
             a[:3], a[3:6] = imu_linear, angular_acceleration
-            measured_leg = a[self.leg_v]
-            a[self.leg_v] = 0.0
-            a[self.leg_v] = support_leg_accelerations(foot[:, self.leg_v], -(drift + foot @ a), measured_leg)
+            leg = self.leg_v
+            measured_leg = a[leg]
+            a[leg] = 0.0
+            a[leg] = support_leg_accelerations(foot[:, leg], -(drift + foot @ a), measured_leg)
             a[self.followers] = a[self.leaders]
 
-        tau = pin.rnea(model, data, q, v, a)
-        rotation = world_M_base.rotation
-        force = rotation @ tau[:3]
-        moment = rotation @ tau[3:6] + cross(world_M_base.translation, force)
+        tau = pin.rnea(model, data, q, v, a).tolist()
+        rotation = world_M_base.rotation.tolist()
+        force = _rotate(rotation, tau[:3])
+        moment = _add(_rotate(rotation, tau[3:6]), cross(world_M_base.translation.tolist(), force))
         if force[2] > MIN_NORMAL_FORCE:
             # moment about the world origin, the floor point under the ankle (ankle frame x, y)
-            zmp = np.array([-moment[1] / force[2], moment[0] / force[2]])
+            zmp = (-moment[1] / force[2], moment[0] / force[2])
         else:
             # the floor would have to pull (or carry nothing): no CoP; the CoM's projection
-            zmp = kin.com()[:2]
+            zmp = tuple(kin.com()[:2].tolist())
         self.unclamped = zmp
         if self.clamp:
-            zmp = self._clamped(zmp)
-        return zmp
+            return self._clamped(zmp)
+        return np.array(zmp)
 
-    def _clamped(self, zmp: np.ndarray) -> np.ndarray:
+    def _clamped(self, zmp: tuple[float, float]) -> np.ndarray:
         """clamp_to_polygon(zmp, support_polygon()), the same result: a point inside the left sole's
         hull lies inside every support polygon (each contains it), so then the hull of both soles is
         left to be made when it is asked for (`polygon`)."""
         self._place_right_sole()
-        if inside_polygon(zmp.tolist(), self._left_vertices):
-            return zmp.copy()
-        return clamp_to_polygon(zmp, self.polygon)
+        if inside_polygon(zmp, self._left_vertices):
+            return np.array(zmp)
+        return clamp_to_polygon(np.array(zmp), self.polygon)
 
-    def _complementary(self, kinematic: np.ndarray, imu: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    def _complementary(self, kinematic, imu, rotation):
         """Sagittal (world x, z): kinematic below the crossover + IMU above; lateral (world y):
         IMU alone, because the foot rolls on the edges of its narrow sole, where the
         flat-foot constraint is wrong. `rotation`: world <- base."""
-        blended = rotation @ (self.low_pass_kinematic(kinematic) + imu - self.low_pass_imu(imu))
-        blended[1] = (rotation @ imu)[1]
-        return rotation.T @ blended
+        low_kinematic = self.low_pass_kinematic.channels(kinematic)
+        low_imu = self.low_pass_imu.channels(imu)
+        blended = _rotate(rotation, [k + i - li for k, i, li in zip(low_kinematic, imu, low_imu)])
+        blended[1] = _rotate(rotation, imu)[1]
+        return _rotate_back(rotation, blended)
 
-    def _imu_base_linear(self, acc: np.ndarray, v: np.ndarray, angular_acceleration: np.ndarray,
-                         rotation: np.ndarray) -> np.ndarray:
+    def _imu_base_linear(self, acc, v, angular_acceleration, rotation):
         """Pinocchio's base linear acceleration (d/dt of the base-frame velocity) from the
-        accelerometer's specific force f = R^T (a_imu - g); `rotation`: world <- base."""
-        r = self.imu_in_base.translation
-        omega = v[3:6]
-        imu_point = self.imu_in_base.rotation @ acc + rotation.T @ self.gravity
-        base_origin = imu_point - cross(angular_acceleration, r) - cross(omega, cross(omega, r))
-        return base_origin - cross(omega, v[:3])
+        accelerometer's specific force f = R^T (a_imu - g); `rotation`: world <- base; `v`: the base twist."""
+        r = self._imu_offset
+        linear, omega = v[:3], v[3:6]
+        imu_point = _add(_rotate(self._imu_rotation, acc), _rotate_back(rotation, self._gravity))
+        base_origin = _subtract(_subtract(imu_point, cross(angular_acceleration, r)), cross(omega, cross(omega, r)))
+        return _subtract(base_origin, cross(omega, linear))
 
     def support_polygon(self) -> np.ndarray:
         """Hull of the left sole's contact points and, when on the floor, the right sole's
@@ -208,20 +240,22 @@ class RigidBodyZmp:
         return self.polygon
 
     def _place_right_sole(self) -> None:
-        """The right sole's contact points at the current placement: the polygon's points."""
+        """The right sole's contact points at the current placement: the polygon's points. Only their
+        heights are computed here; the points themselves when the polygon is asked for."""
         right = self.kinematics.frame("RFoot")
-        points = right.rotation @ self.right_contacts.T
-        points = points.T + right.translation
-        if points[:, 2].min() < self.contact_height:
-            self._polygon, self._right_sole = None, points[:, :2]     # the hull when asked for
+        (r20, r21, r22), z = right.rotation[2].tolist(), right.translation[2]
+        if min(r20 * x + r21 * y + r22 * h for x, y, h in self._right_contact_list) + z < self.contact_height:
+            self._polygon, self._right_sole = None, pin.SE3(right)           # the hull when asked for
         else:
-            self._polygon, self._right_sole = self.left_polygon, None  # the left sole alone: always the same
+            self._polygon, self._right_sole = self.left_polygon, None        # the left sole alone: always the same
 
     @property
     def polygon(self) -> np.ndarray:
         """The last support polygon (counter-clockwise vertices)."""
         if self._polygon is None:
-            self._polygon = convex_hull(np.vstack((self.left_contacts[:, :2], self._right_sole)))
+            right = self._right_sole
+            points = (right.rotation @ self.right_contacts.T).T + right.translation
+            self._polygon = convex_hull(np.vstack((self.left_contacts[:, :2], points[:, :2])))
         return self._polygon
 
     @polygon.setter
@@ -235,8 +269,8 @@ class RigidBodyZmp:
         """The filters' memories and the last step's diagnostics; the kinematics is scratch space,
         placed anew at every step."""
         return {"tracker": self.tracker.get_state(), "low_pass_kinematic": self.low_pass_kinematic.get_state(),
-                "low_pass_imu": self.low_pass_imu.get_state(), "previous_gyro": copied(self.previous_gyro),
-                "unclamped": self.unclamped.copy(), "polygon": self.polygon.copy()}
+                "low_pass_imu": self.low_pass_imu.get_state(), "previous_gyro": None if self.previous_gyro is None else np.array(self.previous_gyro),
+                "unclamped": np.array(self.unclamped, dtype=float), "polygon": self.polygon.copy()}
 
     def prepare_state(self, fields: StateReader):
         installers = [
@@ -252,6 +286,7 @@ class RigidBodyZmp:
         def install() -> None:
             for done in installers:
                 done()
-            self.previous_gyro, self.unclamped, self.polygon = previous_gyro, unclamped, polygon
+            self.previous_gyro = None if previous_gyro is None else previous_gyro.tolist()
+            self.unclamped, self.polygon = tuple(unclamped.tolist()), polygon
 
         return install

@@ -18,6 +18,9 @@ from ..nao_description import aldebaran
 
 ARM_PARTS = ("Shoulder", "Biceps", "Elbow", "Forearm", "Hand")
 LEG_PARTS = ("Thigh", "Tibia", "Ankle", "Foot")
+_ALPHA_KEYS = tuple(f"alpha.{p}" for p in ARM_PARTS)            # the sums of 4.20 and 4.30
+_THETA_KEYS = tuple(f"theta.{p}" for p in LEG_PARTS)
+_PHI_KEYS = tuple(f"phi.{p}" for p in ("Tibia", "Ankle", "Foot"))
 
 
 # --- mechanics (4.1) ---------------------------------------------------------------------------
@@ -52,6 +55,12 @@ def _mass(body: str) -> float:
     return aldebaran.part_inertial(body).mass
 
 
+@cache
+def _parts(side: str, names: tuple[str, ...]) -> tuple[tuple[float, float, float], ...]:
+    """(I_yy, I_zz, m) of each part of `names` on `side`: the A.2 values, looked up once."""
+    return tuple((*_yy_zz(side + name), _mass(side + name)) for name in names)
+
+
 # --- arms (4.2.2) --------------------------------------------------------------------------
 def arm_inertias(side: str, r: Mapping[str, float], gamma: float, delta: float) -> dict[str, float]:
     """Eqs. 4.13-4.19 for the arm of `side` ('L'/'R').
@@ -60,11 +69,7 @@ def arm_inertias(side: str, r: Mapping[str, float], gamma: float, delta: float) 
     delta = WristYaw (rad). Keys 'alpha.<Part>' (shoulder rotation) and 'beta.<Part>'
     (elbow rotation), kg m^2.
     """
-    def part(name: str) -> tuple[float, float, float]:
-        iyy, izz = _yy_zz(side + name)
-        return iyy, izz, _mass(side + name)
-
-    shoulder, biceps, elbow, forearm, hand = (part(p) for p in ARM_PARTS)
+    shoulder, biceps, elbow, forearm, hand = _parts(side, ARM_PARTS)
     return {
         "alpha.Shoulder": steiner(shoulder[0], shoulder[2], r["Shoulder-Shoulder"]),              # 4.13
         "alpha.Biceps": steiner(biceps[0], biceps[2], r["Shoulder-Biceps"]),                      # 4.14
@@ -80,7 +85,7 @@ def arm_inertias(side: str, r: Mapping[str, float], gamma: float, delta: float) 
 def arm_moment(inertias: Mapping[str, float], alpha_dd: float, beta_dd: float, phi: float, beta: float) -> float:
     """M_y,Arm (eq. 4.20): alpha = ShoulderPitch, beta = ElbowRoll, phi = ShoulderRoll; sin(beta) as printed
     (the ElbowRoll axis' y component is -cos(phi) sin(ElbowYaw): README, "Noticed in the equations")."""
-    i_alpha = sum(inertias[f"alpha.{p}"] for p in ARM_PARTS)
+    i_alpha = sum(map(inertias.__getitem__, _ALPHA_KEYS))
     i_beta = inertias["beta.Forearm"] + inertias["beta.Hand"]
     return i_alpha * -alpha_dd + i_beta * -beta_dd * math.cos(phi) * math.sin(beta)
 
@@ -89,25 +94,24 @@ def arm_moment(inertias: Mapping[str, float], alpha_dd: float, beta_dd: float, p
 def leg_inertias(side: str, r: Mapping[str, float]) -> dict[str, float]:
     """Eqs. 4.21-4.29 for the leg of `side`: keys 'theta.<Part>' (hip), 'phi.<Part>' (knee),
     'psi.<Part>' (ankle), kg m^2. r: BodyPartCom distances ('Hip-Thigh', ..., 'Knee-Foot')."""
-    thigh, tibia, ankle, foot = (_yy_zz(side + p)[0] for p in LEG_PARTS)
-    mass = {p: _mass(side + p) for p in LEG_PARTS}
+    (thigh, _, m_thigh), (tibia, _, m_tibia), (ankle, _, m_ankle), (foot, _, m_foot) = _parts(side, LEG_PARTS)
     return {
-        "theta.Thigh": steiner(thigh, mass["Thigh"], r["Hip-Thigh"]),       # 4.21
-        "theta.Tibia": steiner(tibia, mass["Tibia"], r["Hip-Tibia"]),       # 4.22
-        "theta.Ankle": steiner(ankle, mass["Ankle"], r["Hip-Ankle"]),       # 4.23
-        "theta.Foot": steiner(foot, mass["Foot"], r["Hip-Foot"]),           # 4.24
-        "phi.Tibia": tibia,                                                 # 4.25
-        "phi.Ankle": steiner(ankle, mass["Ankle"], r["Knee-Ankle"]),        # 4.26
-        "phi.Foot": steiner(foot, mass["Foot"], r["Knee-Foot"]),            # 4.27
-        "psi.Ankle": ankle,                                                 # 4.28
-        "psi.Foot": foot,                                                   # 4.29
+        "theta.Thigh": steiner(thigh, m_thigh, r["Hip-Thigh"]),      # 4.21
+        "theta.Tibia": steiner(tibia, m_tibia, r["Hip-Tibia"]),      # 4.22
+        "theta.Ankle": steiner(ankle, m_ankle, r["Hip-Ankle"]),      # 4.23
+        "theta.Foot": steiner(foot, m_foot, r["Hip-Foot"]),          # 4.24
+        "phi.Tibia": tibia,                                          # 4.25
+        "phi.Ankle": steiner(ankle, m_ankle, r["Knee-Ankle"]),       # 4.26
+        "phi.Foot": steiner(foot, m_foot, r["Knee-Foot"]),           # 4.27
+        "psi.Ankle": ankle,                                          # 4.28
+        "psi.Foot": foot,                                            # 4.29
     }
 
 
 def leg_moment(inertias: Mapping[str, float], theta_dd: float, phi_dd: float, psi_dd: float) -> float:
     """M_y,Leg (eq. 4.30): theta = HipPitch, phi = KneePitch, psi = AnklePitch of the kicking leg."""
-    i_theta = sum(inertias[f"theta.{p}"] for p in LEG_PARTS)
-    i_phi = sum(inertias[f"phi.{p}"] for p in ("Tibia", "Ankle", "Foot"))
+    i_theta = sum(map(inertias.__getitem__, _THETA_KEYS))
+    i_phi = sum(map(inertias.__getitem__, _PHI_KEYS))
     i_psi = inertias["psi.Ankle"] + inertias["psi.Foot"]
     return i_theta * -theta_dd + i_phi * -phi_dd + i_psi * -psi_dd
 

@@ -206,7 +206,9 @@ def test_the_support_leg_solve_is_exact_where_well_posed_and_least_squares_where
     rng = np.random.default_rng(3)
     leg, measured = rng.normal(size=(6, 6)), rng.normal(size=6)
     demand = leg @ (measured + 10.0 * rng.normal(size=6))
-    assert np.array_equal(support_leg_accelerations(leg, demand, measured), np.linalg.solve(leg, demand))
+    # the exact solution (Eigen's LU, to rounding: LAPACK's pivots the same way, sums in another order)
+    np.testing.assert_allclose(support_leg_accelerations(leg, demand, measured), np.linalg.solve(leg, demand),
+                               rtol=1e-13, atol=1e-13)
     # rank 5: the null direction keeps the measured acceleration, the rest fits the demand best
     u, sigma, vt = np.linalg.svd(leg)
     singular = (u * np.array([*sigma[:5], 0.0])) @ vt
