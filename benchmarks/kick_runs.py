@@ -12,8 +12,13 @@ that every row is known to have run the same system to the same result.
 Rows (the same SSP, parameter set `reality`, 10 ms steps, the SSD's stop time; nothing
 recorded, no video):
 
+- physics: MuJoCo alone, `mj_step` only, with the kick's contacts: the plant core is driven once
+  by the reference run's plant inputs (untimed) while every `mj_step` call's controls are
+  recorded; then the plant's MjData goes back to its state after initialisation and the
+  recorded calls are replayed (controls set, `mj_step`; 10 physics steps per 10 ms), timed.
+  No servo loop, sensors, ground truth or FMI: the floor of this model's physics.
 - plant_core: `NaoPlant.step_vector` alone, driven by the plant inputs of the reference run
-  (computed from its CSV through the SSD's connections): the floor for this model.
+  (computed from its CSV through the SSD's connections): the plant's own floor.
 - direct: the four cores called in one Python loop, no FMI (orchestrator/direct_loop.py).
 - master_jacobi, master_gauss_seidel: our master with the four FMUs, reading after each step
   the connected outputs and the checked ones (`Master.observe`), as the others' observers do.
@@ -56,9 +61,9 @@ if (_CLONE / "orchestrator").is_dir() and str(_CLONE) not in sys.path:   # run b
     sys.path.insert(0, str(_CLONE))
 
 MARKER = "BENCH_RESULT "
-ROWS = ("plant_core", "direct", "master_jacobi", "master_gauss_seidel", "libcosim", "ecos")
+ROWS = ("physics", "plant_core", "direct", "master_jacobi", "master_gauss_seidel", "libcosim", "ecos")
 ORDER_OF = {"direct": "jacobi", "master_jacobi": "jacobi", "master_gauss_seidel": "gauss-seidel",
-            "libcosim": "jacobi", "ecos": "jacobi", "plant_core": "jacobi"}
+            "libcosim": "jacobi", "ecos": "jacobi", "plant_core": "jacobi", "physics": "jacobi"}
 PARAMETER_SET = "reality"
 # final values compared with the reference run (component, variable)
 CHECKED = (("nao_plant", "truth.zmp.x"), ("nao_plant", "q.RHipPitch"), ("torque_model", "zmp.model"))
@@ -165,6 +170,66 @@ def run_plant_core(ssp: Path, reference: Path, stop: Fraction | None = None) -> 
     checked = {f"{c}.{v}": float(out[v]) for c, v in CHECKED if c == "nao_plant"}
     return _result("plant_core", loading, initialised - begin, done - initialised, timeline.steps, core.time,
                    checked)
+
+
+def run_physics(ssp: Path, reference: Path, stop: Fraction | None = None) -> dict:
+    import mujoco
+    import numpy as np
+
+    from fmus.fmu_build.builder import slave_class
+    from fmus.nao_plant.core import INPUT_NAMES
+    from orchestrator.direct_loop import DirectComponent
+    from orchestrator.simulation import loaded
+
+    started = time.perf_counter()
+    with loaded(ssp, None, PARAMETER_SET) as resolved:
+        slave_class(resolved.models["nao_plant"].model_identifier)
+        timeline = _timeline(resolved, stop)
+        commands = plant_commands(resolved, reference)
+        loading = time.perf_counter() - started
+        begin = time.perf_counter()
+        plant = DirectComponent("nao_plant", resolved, "fmus")
+        plant.inputs.update(zip(INPUT_NAMES, commands[0].tolist()))
+        plant.build_core({v.name: v.type for v in resolved.models["nao_plant"].variables.values()},
+                         float(timeline.start))
+        initialised = time.perf_counter()
+        core = plant.core
+        model, data = core.model, core.data
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        start_state = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, start_state, spec)
+        # 1. the plant core's run, every mj_step call's controls and step count recorded (untimed)
+        calls: list[tuple[np.ndarray, int]] = []
+        step = mujoco.mj_step
+
+        def recorded(m, d, nstep=1):
+            calls.append((d.ctrl.copy(), nstep))
+            step(m, d, nstep)
+
+        mujoco.mj_step = recorded
+        try:
+            for k in range(timeline.steps):
+                core.step_vector(commands[k], float(timeline.step))
+        finally:
+            mujoco.mj_step = step
+        expected = data.qpos.copy()
+        # 2. the same calls again from the state after initialisation: mj_step alone, timed
+        mujoco.mj_setState(model, data, start_state, spec)
+        ctrl = data.ctrl
+        replay = time.perf_counter()
+        for controls, nstep in calls:
+            ctrl[:] = controls
+            step(model, data, nstep)
+        done = time.perf_counter()
+    physics_steps = sum(n for _, n in calls)
+    # the replay must be the kick: the recorded run's final pose (the plant's own mj_forward
+    # between the calls may move MuJoCo's warm start by rounding, nothing more)
+    drift = float(np.abs(data.qpos - expected).max())
+    if not drift <= 1e-6:
+        raise RuntimeError(f"physics: the replay ends {drift:.3g} away from the recorded run's final pose")
+    result = _result("physics", loading, initialised - begin, done - replay, timeline.steps, core.time, {})
+    result.update(physics_steps=physics_steps, mj_step_calls=len(calls), replay_pose_difference=drift)
+    return result
 
 
 def run_direct(ssp: Path, stop: Fraction | None = None) -> dict:
@@ -281,6 +346,10 @@ def run_ecos(ssp: Path, stop: Fraction | None = None) -> dict:
 
 
 def run_row(row: str, ssp: Path, reference: Path | None = None, stop: Fraction | None = None) -> dict:
+    if row == "physics":
+        if reference is None:
+            raise ValueError("physics needs --reference (the CSV of a Jacobi run of our master)")
+        return run_physics(ssp, reference, stop)
     if row == "plant_core":
         if reference is None:
             raise ValueError("plant_core needs --reference (the CSV of a Jacobi run of our master)")

@@ -45,6 +45,9 @@ class Row:
 
 
 ROWS = {r.name: r for r in (
+    Row("physics", "physics", False, "jacobi", "physics alone (mj_step only)",
+        "MuJoCo's mj_step replaying the reference run's servo targets (10 per 10 ms step, the kick's contacts); "
+        "init = build the MuJoCo plant"),
     Row("plant_core", "plant_core", False, "jacobi", "plant core alone",
         "NaoPlant.step_vector on the reference run's plant inputs; init = build the MuJoCo plant"),
     Row("direct", "direct", False, "jacobi", "four cores, direct calls (Jacobi)",
@@ -175,6 +178,10 @@ def ratios(figures: dict[str, Figures]) -> dict[str, float]:
     ours = figures.get("master_jacobi")
     if ours and "direct" in figures:
         out["ratio.fmu_over_direct"] = ours.run_s / figures["direct"].run_s
+    if ours and "physics" in figures:
+        # per step: a co-simulation step against its physics (their stepping phases; the
+        # physics row has no initialisation of its own to compare)
+        out["ratio.cosim_over_physics"] = ours.stepping_s / figures["physics"].stepping_s
     for tool in ("libcosim", "ecos"):
         theirs = [figures[n].run_s for n in (tool, f"{tool}_1cpu") if n in figures]
         if ours and theirs:
@@ -182,37 +189,40 @@ def ratios(figures: dict[str, Figures]) -> dict[str, float]:
     return out
 
 
-def paired_range(figures: dict[str, Figures], top: str, bottom: str | tuple[str, ...]) -> tuple[float, float]:
+def paired_range(figures: dict[str, Figures], top: str, bottom: str | tuple[str, ...],
+                 key: str = "run_s") -> tuple[float, float]:
     """min and max over the rounds of top/bottom (the runs of one round ran side by side)."""
     bottoms = (bottom,) if isinstance(bottom, str) else bottom
     present = [b for b in bottoms if b in figures]
     per_round = []
-    for k, run in enumerate(figures[top].values("run_s")):
-        per_round.append(run / min(figures[b].values("run_s")[k] for b in present))
+    for k, run in enumerate(figures[top].values(key)):
+        per_round.append(run / min(figures[b].values(key)[k] for b in present))
     return min(per_round), max(per_round)
 
 
 def table(figures: dict[str, Figures], simulated: float) -> str:
     direct = figures.get("direct")
-    lines = ["| row | what the wall time includes | init (s) | stepping (s) | init + stepping (s), median [min-max] "
-             "| real-time factor | x direct loop |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| row | what the wall time includes | init (s) | stepping (s) | ms per 10 ms step | init + stepping (s), "
+             "median [min-max] | real-time factor | x direct loop |",
+             "|---|---|---|---|---|---|---|---|"]
     for f in figures.values():
         runs = f.values("run_s")
         versus = f"{f.run_s / direct.run_s:.2f}" if direct else "-"
-        lines.append(f"| {f.row.label} | {f.row.includes} | {f.init_s:.3f} | {f.stepping_s:.3f} | "
+        per_step = 1e3 * f.stepping_s / f.runs[0]["steps"]
+        lines.append(f"| {f.row.label} | {f.row.includes} | {f.init_s:.3f} | {f.stepping_s:.3f} | {per_step:.3f} | "
                      f"{f.run_s:.3f} [{min(runs):.3f}-{max(runs):.3f}] | {f.rtf(simulated):.2f} | {versus} |")
     return "\n".join(lines)
 
 
 def ratio_lines(figures: dict[str, Figures]) -> list[str]:
     lines = []
-    named = {"ratio.fmu_over_direct": ("master_jacobi", "direct", "at most 1.5"),
+    named = {"ratio.fmu_over_direct": ("master_jacobi", "direct", "at most 1.15"),
+             "ratio.cosim_over_physics": ("master_jacobi", "physics", "at most 1.5; stepping over stepping"),
              "ratio.ours_over_libcosim": ("master_jacobi", ("libcosim", "libcosim_1cpu"), "at most 1"),
              "ratio.ours_over_ecos": ("master_jacobi", ("ecos", "ecos_1cpu"), "at most 1")}
     for key, value in ratios(figures).items():
         top, bottom, goal = named[key]
-        low, high = paired_range(figures, top, bottom)
+        low, high = paired_range(figures, top, bottom, "stepping_s" if key == "ratio.cosim_over_physics" else "run_s")
         lines.append(f"{key} = {value:.3f} (per round {low:.3f}-{high:.3f}; goal {goal})")
     return lines
 
@@ -367,6 +377,7 @@ def study_json(results: dict) -> dict:
 def as_json(figures: dict[str, Figures], simulated: float, profile: dict | None, settings: dict) -> dict:
     out: dict = {f"rtf.{name}": f.rtf(simulated) for name, f in figures.items()}
     out.update(ratios(figures))
+    out.update({f"ms_per_step.{name}": 1e3 * f.stepping_s / f.runs[0]["steps"] for name, f in figures.items()})
     out["rows"] = {name: {"label": f.row.label, "includes": f.row.includes, "pinned": f.row.pinned,
                           "init_s": f.init_s, "stepping_s": f.stepping_s, "wall_s": f.run_s, "load_s": f.load_s,
                           "wall_s_runs": f.values("run_s"), "largest_difference_from_reference": f.worst_difference}

@@ -50,6 +50,17 @@ def test_ratios_divide_medians_and_take_the_faster_setting_of_libcosim_and_ecos(
     assert "ratio.fmu_over_direct = 1.167" in text and "ratio.ours_over_ecos = 0.700" in text
 
 
+def test_the_cosimulation_over_its_physics_divides_the_stepping_phases():
+    figures = figures_of(physics=[(0.05, 0.2), (0.06, 0.25), (0.05, 0.3)],
+                         master_jacobi=[(0.15, 0.6), (0.1, 0.5), (0.1, 0.9)])
+    assert bench.ratios(figures) == pytest.approx({"ratio.cosim_over_physics": 0.6 / 0.25})
+    assert bench.paired_range(figures, "master_jacobi", "physics", "stepping_s") == pytest.approx((2.0, 3.0))
+    assert "ratio.cosim_over_physics = 2.400 (per round 2.000-3.000" in "\n".join(bench.ratio_lines(figures))
+    data = bench.as_json(figures, 0.3, None, {"runs": 3})
+    assert data["ms_per_step.physics"] == pytest.approx(1e3 * 0.25 / 30)
+    assert data["ratio.cosim_over_physics"] == pytest.approx(2.4)
+
+
 def test_the_json_has_an_rtf_per_row_and_the_three_ratios():
     figures = figures_of(plant_core=[(0.05, 0.2)], direct=[(0.1, 0.5)], master_jacobi=[(0.1, 0.6)],
                          master_gauss_seidel=[(0.1, 0.6)], libcosim=[(0.2, 0.8)], ecos=[(0.1, 0.9)])
@@ -94,6 +105,10 @@ def test_every_row_runs_the_same_kick_as_our_master(row, bench_ssp, references):
     csv_path, final = references[order]
     result = kick_runs.run_row(row, bench_ssp, csv_path, STOP)
     assert result["steps"] == 30 and result["end_time"] == pytest.approx(0.3, abs=1e-12)
+    if row == "physics":        # mj_step alone: no outputs; the replay ends where the plant's run did
+        assert result["checked"] == {} and result["replay_pose_difference"] == 0.0
+        assert result["physics_steps"] == 300 and result["init_s"] > 0 and result["stepping_s"] > 0
+        return
     expected = {"nao_plant.truth.zmp.x", "nao_plant.q.RHipPitch"} | (set() if row == "plant_core" else
                                                                       {"torque_model.zmp.model"})
     assert set(result["checked"]) == expected
