@@ -46,6 +46,7 @@ import traceback
 import types
 import weakref
 from dataclasses import dataclass
+from operator import le as _le
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Optional
 
@@ -112,6 +113,7 @@ class _SetPlan:
     choices: Optional[tuple]      # per value, a tuple of allowed strings or None; None: no String choices
     parameters: bool              # a parameter among them: the core must be rebuilt
     fixed: bool                   # a fixed parameter among them (refused after initialisation)
+    store: Optional[tuple] = None  # (store, names) when every value lives in that one store: one update
 
 
 def _bounds(kind, info: "VariableInfo") -> tuple[float, float]:
@@ -200,16 +202,23 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         self._raw_getters: dict[int, Callable[[], Any]] = {}     # outputs: without the configure-on-read wrapper
         self._get_plans: dict[tuple, tuple] = {}
         self._set_plans: dict[tuple, _SetPlan] = {}
+        self._stores: dict[str, dict] = {}                         # variable name -> its store (add_real)
         self._init_life_cycle()
         self._real_outputs: list[tuple[str, float, float]] | None = None   # (name, low, high), see _check_outputs
 
     # --- declaring variables --------------------------------------------------------------
     def add_real(self, name: str, causality: str, description: str, *, unit: str | None = None,
                  start: float | None = None, min: float | None = None, max: float | None = None,
-                 variability: str | None = None, getter: Callable[[], float],
-                 setter: Callable[[float], None] | None = None) -> None:
+                 variability: str | None = None, getter: Callable[[], float] | None = None,
+                 setter: Callable[[float], None] | None = None, store: dict | None = None) -> None:
+        """`store`: instead of getter and setter, the value lives in store[name] (a dict the wrapper
+        keeps for good, never rebinds); an fmi2SetReal of such variables of one store updates it in
+        one call."""
         check_unit(unit)
         variability = variability or ("fixed" if causality == "parameter" else "continuous")
+        if store is not None:
+            getter, setter = (lambda: store[name]), (lambda value: store.__setitem__(name, value))
+            self._stores[name] = store
         self._add(Real, name, causality, description, variability, start, getter, setter,
                   VariableInfo(unit, min, max, start))
 
@@ -349,8 +358,12 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                 and self._accepts(plan, values)):
             if plan.parameters:
                 self._configured = False
-            for setter, value in zip(plan.setters, values):
-                setter(value)
+            if plan.store is not None:
+                store, names = plan.store
+                store.update(zip(names, values))
+            else:
+                for setter, value in zip(plan.setters, values):
+                    setter(value)
             return
         self._set_checked(vrs, values, kind)
 
@@ -375,8 +388,14 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                 parameters = parameters or causality == "parameter"
                 fixed = fixed or vr in self._fixed
             ranged = kind is Real or kind is Integer
+            names = [self.vars[vr].name for vr in key[1]]
+            stores = {id(self._stores.get(n)): self._stores.get(n) for n in names}
+            store = None
+            if len(stores) == 1 and None not in stores.values() and len(set(names)) == len(names):
+                store = (next(iter(stores.values())), tuple(names))
             plan = _SetPlan(tuple(setters), tuple(low) if ranged else None, tuple(high) if ranged else None,
-                            tuple(choices) if any(c is not None for c in choices) else None, parameters, fixed)
+                            tuple(choices) if any(c is not None for c in choices) else None, parameters, fixed,
+                            store)
             if len(self._set_plans) >= _PLAN_LIMIT:
                 self._set_plans.clear()
             self._set_plans[key] = plan
@@ -386,10 +405,9 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
     def _accepts(plan: _SetPlan, values) -> bool:
         """True if every value passes `_check` (False: let `_check` find the first that does not)."""
         try:
-            if plan.low is not None:
-                for value, low, high in zip(values, plan.low, plan.high):
-                    if not low <= value <= high:
-                        return False
+            # two comparisons per value, in C (map); NaN fails either
+            if plan.low is not None and not (all(map(_le, plan.low, values)) and all(map(_le, values, plan.high))):
+                return False
             if plan.choices is not None:
                 for value, allowed in zip(values, plan.choices):
                     if allowed is not None and value not in allowed:

@@ -113,24 +113,28 @@ class ButterworthLowPass:
 
     def channels(self, x: tuple[float, ...]) -> tuple[float, ...]:
         """`self(x)` of a few channels given as Python floats, channel by channel in floats (the same
-        IEEE operations as the array path, without numpy's per-call overhead); the memory stays arrays."""
+        IEEE operations as the array path, without numpy's per-call overhead). The memory is then
+        kept as lists of floats (arrays in the state)."""
         if self._z is None:
             self._rest(np.array(x, dtype=float))
         b0, b1, b2 = self.b
         a1, a2 = self.a
+        z1s, z2s = (z.tolist() if isinstance(z, np.ndarray) else z for z in self._z)
         y, z1_new, z2_new = [], [], []
-        for xi, z1, z2 in zip(x, self._z[0].tolist(), self._z[1].tolist()):
+        for xi, z1, z2 in zip(x, z1s, z2s):
             yi = b0 * xi + z1
             y.append(yi)
             z1_new.append(b1 * xi - a1 * yi + z2)
             z2_new.append(b2 * xi - a2 * yi)
-        self._z = [np.array(z1_new), np.array(z2_new)]
+        self._z = [z1_new, z2_new]
         return tuple(y)
 
     STATE_KEYS = ("z1", "z2")
 
     def get_state(self) -> dict:
         z1, z2 = (None, None) if self._z is None else self._z
+        if isinstance(z1, list):                    # channels() keeps floats
+            z1, z2 = np.array(z1), np.array(z2)
         return {"z1": copied(z1), "z2": copied(z2)}
 
     def prepare_state(self, fields: StateReader, shape: tuple | None):

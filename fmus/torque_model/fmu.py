@@ -66,8 +66,7 @@ class TorqueModelSlave(ContractSlave):
 
     def _add_input(self, name: str, unit: str, description: str, limits: tuple[float, float]) -> None:
         self.add_real(name, "input", description, unit=unit, start=self.input_values[name], min=limits[0],
-                      max=limits[1], getter=lambda: self.input_values[name],
-                      setter=lambda v: self.input_values.__setitem__(name, v))
+                      max=limits[1], store=self.input_values)
 
     def build_core(self) -> TorqueModel:
         try:

@@ -39,6 +39,7 @@ class NaoKinematics:
         self.frame_id = {f.name: i for i, f in enumerate(model.frames)}
         self.support_frame = self.frame_id[SUPPORT_FOOT]
         self.world_M_ankle = pin.SE3(np.eye(3), np.array([0.0, 0.0, aldebaran.FOOT_HEIGHT]))
+        self._ankle_origin = self.world_M_ankle.translation.copy()
         # each joint's axis in its own frame (the angular part of its motion subspace)
         q0 = pin.neutral(model)
         self._neutral = q0.copy()
@@ -103,7 +104,7 @@ class NaoKinematics:
 
     def com(self) -> np.ndarray:
         """Whole-body CoM in the support-ankle frame (the Com module)."""
-        return self.to_ankle(self.data.com[0])
+        return self.data.com[0] - self._ankle_origin
 
     def part_com(self, body: str) -> np.ndarray:
         """CoM of one part (A.2 table, its own frame) in world coordinates."""

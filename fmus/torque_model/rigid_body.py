@@ -122,6 +122,10 @@ class RigidBodyZmp:
         self.low_pass_imu = ButterworthLowPass(crossover, dt)
         model = kinematics.model
         self.leg_v = np.array([model.joints[kinematics.joint_id[n]].idx_v for n in SUPPORT_LEG])
+        # the support leg's columns as a slice where they follow each other (a view, not a copy)
+        first = int(self.leg_v[0])
+        contiguous = np.array_equal(self.leg_v, np.arange(first, first + len(self.leg_v)))
+        self._leg = slice(first, first + len(self.leg_v)) if contiguous else self.leg_v
         coupled = aldebaran.COUPLED_JOINTS.items()          # follower: leader
         self.followers = np.array([model.joints[kinematics.joint_id[b]].idx_v for b, _ in coupled])
         self.leaders = np.array([model.joints[kinematics.joint_id[a]].idx_v for _, a in coupled])
@@ -174,24 +178,23 @@ class RigidBodyZmp:
         dt = self.dt
         angular_acceleration = tuple((now - before) / dt for now, before in zip(gyro, previous))  # backward difference
         self.previous_gyro = gyro
+        rotation = world_M_base.rotation.tolist()                           # world <- base
         if self.base_motion == "kinematic":
             a[:6] = base_from_foot @ -(drift + joints @ accelerations)
         else:
-            rotation = world_M_base.rotation.tolist()                       # world <- base
             v_base = v[:6].tolist()
             imu_linear = self._imu_base_linear(acc, v_base, angular_acceleration, rotation)
             if self.base_motion == "complementary":
                 kinematic_linear = (base_from_foot[:3] @ -(drift + joints @ accelerations)).tolist()
                 imu_linear = self._complementary(kinematic_linear, imu_linear, rotation)
             a[:3], a[3:6] = imu_linear, angular_acceleration
-            leg = self.leg_v
-            measured_leg = a[leg]
+            leg = self._leg
+            measured_leg = a[leg].copy()
             a[leg] = 0.0
             a[leg] = support_leg_accelerations(foot[:, leg], -(drift + foot @ a), measured_leg)
             a[self.followers] = a[self.leaders]
 
         tau = pin.rnea(model, data, q, v, a).tolist()
-        rotation = world_M_base.rotation.tolist()
         force = _rotate(rotation, tau[:3])
         moment = _add(_rotate(rotation, tau[3:6]), cross(world_M_base.translation.tolist(), force))
         if force[2] > MIN_NORMAL_FORCE:
