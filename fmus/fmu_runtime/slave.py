@@ -46,6 +46,7 @@ import traceback
 import types
 import weakref
 from dataclasses import dataclass
+from operator import itemgetter
 from operator import le as _le
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Optional
@@ -747,10 +748,8 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         values = self.output_values()
         total = sum(values)
         if total - total == 0.0:                 # all finite (or the sum overflowed: the scan decides)
-            for i, low, high in self._ranged_outputs:
-                if not low <= values[i] <= high:
-                    break
-            else:
+            ranged = self._ranged_values(values)
+            if all(map(_le, self._ranged_low, ranged)) and all(map(_le, ranged, self._ranged_high)):
                 return None
         for (name, low, high), value in zip(self._real_outputs, values):
             if not low <= value <= high:
@@ -768,6 +767,12 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                                      for low, high in [_bounds(Real, self.info[vr])]
                                      if self.info[vr].min is not None or self.info[vr].max is not None)
         self._real_output_getters = tuple(self._raw_getters[vr] for vr, _ in outputs)
+        # the ranged outputs' values, lows and highs as tuples: the check is two comparisons each, in C
+        ranged = [i for i, _, _ in self._ranged_outputs]
+        self._ranged_values = (lambda values: ()) if not ranged else \
+            (lambda values, i=ranged[0]: (values[i],)) if len(ranged) == 1 else itemgetter(*ranged)
+        self._ranged_low = tuple(low for _, low, _ in self._ranged_outputs)
+        self._ranged_high = tuple(high for _, _, high in self._ranged_outputs)
         self._vr_of_output = {var.name: vr for vr, var in outputs}
 
     # --- logging through the FMI logger -------------------------------------------------------
