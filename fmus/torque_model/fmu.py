@@ -34,7 +34,7 @@ class TorqueModelSlave(ContractSlave):
                    "leg, body, static) with its ZMP, the cart-table and FSR reference ZMPs, and a rigid-body "
                    "ZMP from the full multibody dynamics, all from measured joint angles, IMU and FSRs.")
     bundle = ("nao_description",)
-    requirements = ("numpy>=1.26,<3", "pin>=3.4,<5")
+    requirements = ("numpy>=1.26,<3", "pin>=3.4,<5", "eigenpy>=3.1,<4")
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
