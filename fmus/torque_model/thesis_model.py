@@ -157,7 +157,7 @@ def elbow_axis_y(phi: float, gamma: float) -> float:
 def corrected_arm_moment(inertias: Mapping[str, float], alpha_dd: float, beta_dd: float, phi: float,
                          gamma: float) -> float:
     """4.20 with the elbow's d'Alembert moment projected on y by the ElbowRoll axis' y component."""
-    i_alpha = sum(inertias[f"alpha.{p}"] for p in ARM_PARTS)
+    i_alpha = sum(map(inertias.__getitem__, _ALPHA_KEYS))
     i_beta = inertias["beta.Forearm"] + inertias["beta.Hand"]
     return i_alpha * -alpha_dd + i_beta * -beta_dd * elbow_axis_y(phi, gamma)
 
