@@ -56,14 +56,16 @@ class NaoKinematics:
     def _add_com_frames(model: pin.Model) -> dict[str, int]:
         """A frame at each part's CoM (A.2 table, in the part's own frame), named '<part>_com', so that
         Pinocchio places them with the other frames; {part: frame id}."""
+        # what the new frames need, copied first: model.frames[i] is a view into a vector that
+        # addFrame reallocates (a view kept across addFrame would read freed memory)
+        bodies = [(f.name, f.parentJoint, f.parentFrame, pin.SE3(f.placement)) for f in model.frames
+                  if f.type == pin.FrameType.BODY and f.name in PARTS]
         frames = {}
-        for frame in list(model.frames):
-            if frame.type != pin.FrameType.BODY or frame.name not in PARTS:
-                continue
-            com = pin.SE3(np.eye(3), np.array(aldebaran.part_inertial(frame.name).com))
-            frames[frame.name] = model.addFrame(pin.Frame(f"{frame.name}_com", frame.parentJoint, frame.parentFrame,
-                                                          frame.placement * com, pin.FrameType.OP_FRAME),
-                                                append_inertia=False)    # a marker: no mass moves
+        for name, joint, parent, placement in bodies:
+            com = pin.SE3(np.eye(3), np.array(aldebaran.part_inertial(name).com))
+            frames[name] = model.addFrame(pin.Frame(f"{name}_com", joint, parent, placement * com,
+                                                    pin.FrameType.OP_FRAME),
+                                          append_inertia=False)    # a marker: no mass moves
         return frames
 
     # the model is the shared MJCF and the data scratch space: a state (FMU rollback, copies)
