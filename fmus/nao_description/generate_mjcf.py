@@ -27,6 +27,10 @@ ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1 | 4
 
 # Actuated joints: position servos, gain per motor group (N m / rad). A servo at the
 # stall torque has an error of stall/kp: 0.07 rad for the leg pitch motors.
+# The servo's target is the actuator's activation (integrator dynamics: act' = ctrl, clamped to
+# actrange), so MuJoCo rate-limits it: the plant drives it at the joint's speed limit (ctrl)
+# and narrows the clamp to [target, q_ref] for a step (nao_plant/README.md, "servos");
+# actearly: the force of a physics step uses the target moved in that step.
 SERVO_KP = {A.MOTOR_LEG_ROLL: 120.0, A.MOTOR_LEG_PITCH: 110.0,
             A.MOTOR_ARM_FAST: 12.0, A.MOTOR_ARM_STRONG: 12.0, A.MOTOR_WRIST: 3.0}
 # Reflected rotor inertia (kg m^2 at the joint) per motor group: the NAO's gear ratios
@@ -58,6 +62,12 @@ HIP_YAW_PITCH_AXIS = {"L": (0.0, math.sqrt(0.5), -math.sqrt(0.5)),
 
 def _fmt(*values: float) -> str:
     return " ".join(f"{v:.10g}" for v in values)
+
+
+def _fmt_exact(*values: float) -> str:
+    """Shortest text that reads back as the same float: a servo target's clamp must be the joint
+    limit the plant checks q_ref against, bit for bit."""
+    return " ".join(repr(float(v)) for v in values)
 
 
 class _Builder:
@@ -197,8 +207,11 @@ class _Builder:
         for j in A.JOINTS:
             if j.name in A.COUPLED_JOINTS:
                 continue
-            ET.SubElement(actuator, "position", name=j.name, joint=j.name, kp=_fmt(SERVO_KP[j.motor]),
-                          ctrlrange=_fmt(j.lower, j.upper),
+            kp = SERVO_KP[j.motor]
+            ET.SubElement(actuator, "general", name=j.name, joint=j.name,
+                          dyntype="integrator", actlimited="true", actrange=_fmt_exact(j.lower, j.upper),
+                          actearly="true", ctrlrange=_fmt_exact(-j.motor.speed_limit, j.motor.speed_limit),
+                          gaintype="fixed", gainprm=_fmt(kp), biastype="affine", biasprm=_fmt(0.0, -kp, 0.0),
                           forcerange=_fmt(-j.motor.stall_torque, j.motor.stall_torque))
 
         sensor = ET.SubElement(root, "sensor")
@@ -217,8 +230,9 @@ class _Builder:
         if keyframe_qpos:
             keyframe = ET.SubElement(root, "keyframe")
             for name, qpos in keyframe_qpos.items():
-                ctrl = [KEYFRAMES[name][j.name] for j in A.JOINTS if j.name not in A.COUPLED_JOINTS]
-                ET.SubElement(keyframe, "key", name=name, qpos=_fmt(*qpos), ctrl=_fmt(*ctrl))
+                targets = [KEYFRAMES[name][j.name] for j in A.JOINTS if j.name not in A.COUPLED_JOINTS]
+                ET.SubElement(keyframe, "key", name=name, qpos=_fmt(*qpos), act=_fmt(*targets),
+                              ctrl=_fmt(*[0.0] * len(targets)))
         return root
 
 

@@ -150,29 +150,29 @@
     <joint name="HipYawPitchCoupling" joint1="RHipYawPitch" joint2="LHipYawPitch" polycoef="0 1 0 0 0" />
   </equality>
   <actuator>
-    <position name="HeadYaw" joint="HeadYaw" kp="12" ctrlrange="-2.085668456 2.085668456" forcerange="-1.329 1.329" />
-    <position name="HeadPitch" joint="HeadPitch" kp="12" ctrlrange="-0.671951762 0.5148721293" forcerange="-1.7835 1.7835" />
-    <position name="LShoulderPitch" joint="LShoulderPitch" kp="12" ctrlrange="-2.085668456 2.085668456" forcerange="-1.329 1.329" />
-    <position name="LShoulderRoll" joint="LShoulderRoll" kp="12" ctrlrange="-0.3141592654 1.326450232" forcerange="-1.7835 1.7835" />
-    <position name="LElbowYaw" joint="LElbowYaw" kp="12" ctrlrange="-2.085668456 2.085668456" forcerange="-1.329 1.329" />
-    <position name="LElbowRoll" joint="LElbowRoll" kp="12" ctrlrange="-1.544616388 -0.03490658504" forcerange="-1.7835 1.7835" />
-    <position name="LWristYaw" joint="LWristYaw" kp="3" ctrlrange="-1.823869068 1.823869068" forcerange="-0.41 0.41" />
-    <position name="RShoulderPitch" joint="RShoulderPitch" kp="12" ctrlrange="-2.085668456 2.085668456" forcerange="-1.329 1.329" />
-    <position name="RShoulderRoll" joint="RShoulderRoll" kp="12" ctrlrange="-1.326450232 0.3141592654" forcerange="-1.7835 1.7835" />
-    <position name="RElbowYaw" joint="RElbowYaw" kp="12" ctrlrange="-2.085668456 2.085668456" forcerange="-1.329 1.329" />
-    <position name="RElbowRoll" joint="RElbowRoll" kp="12" ctrlrange="0.03490658504 1.544616388" forcerange="-1.7835 1.7835" />
-    <position name="RWristYaw" joint="RWristYaw" kp="3" ctrlrange="-1.823869068 1.823869068" forcerange="-0.41 0.41" />
-    <position name="LHipYawPitch" joint="LHipYawPitch" kp="120" ctrlrange="-1.145285055 0.7407177345" forcerange="-11.97 11.97" />
-    <position name="LHipRoll" joint="LHipRoll" kp="120" ctrlrange="-0.3794345794 0.7904596182" forcerange="-11.97 11.97" />
-    <position name="LHipPitch" joint="LHipPitch" kp="110" ctrlrange="-1.535889742 0.4839798016" forcerange="-7.78 7.78" />
-    <position name="LKneePitch" joint="LKneePitch" kp="110" ctrlrange="-0.09232791743 2.112546527" forcerange="-7.78 7.78" />
-    <position name="LAnklePitch" joint="LAnklePitch" kp="110" ctrlrange="-1.189441885 0.9225810426" forcerange="-7.78 7.78" />
-    <position name="LAnkleRoll" joint="LAnkleRoll" kp="120" ctrlrange="-0.3977605365 0.7689920684" forcerange="-11.97 11.97" />
-    <position name="RHipRoll" joint="RHipRoll" kp="120" ctrlrange="-0.7904596182 0.3794345794" forcerange="-11.97 11.97" />
-    <position name="RHipPitch" joint="RHipPitch" kp="110" ctrlrange="-1.535889742 0.4839798016" forcerange="-7.78 7.78" />
-    <position name="RKneePitch" joint="RKneePitch" kp="110" ctrlrange="-0.1029744259 2.120051442" forcerange="-7.78 7.78" />
-    <position name="RAnklePitch" joint="RAnklePitch" kp="110" ctrlrange="-1.186300293 0.9320058206" forcerange="-7.78 7.78" />
-    <position name="RAnkleRoll" joint="RAnkleRoll" kp="120" ctrlrange="-0.7689920684 0.3979350695" forcerange="-11.97 11.97" />
+    <general name="HeadYaw" joint="HeadYaw" dyntype="integrator" actlimited="true" actrange="-2.0856684561332237 2.0856684561332237" actearly="true" ctrlrange="-8.27 8.27" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.329 1.329" />
+    <general name="HeadPitch" joint="HeadPitch" dyntype="integrator" actlimited="true" actrange="-0.6719517620178169 0.5148721293383273" actearly="true" ctrlrange="-7.19 7.19" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.7835 1.7835" />
+    <general name="LShoulderPitch" joint="LShoulderPitch" dyntype="integrator" actlimited="true" actrange="-2.0856684561332237 2.0856684561332237" actearly="true" ctrlrange="-8.27 8.27" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.329 1.329" />
+    <general name="LShoulderRoll" joint="LShoulderRoll" dyntype="integrator" actlimited="true" actrange="-0.3141592653589793 1.3264502315156905" actearly="true" ctrlrange="-7.19 7.19" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.7835 1.7835" />
+    <general name="LElbowYaw" joint="LElbowYaw" dyntype="integrator" actlimited="true" actrange="-2.0856684561332237 2.0856684561332237" actearly="true" ctrlrange="-8.27 8.27" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.329 1.329" />
+    <general name="LElbowRoll" joint="LElbowRoll" dyntype="integrator" actlimited="true" actrange="-1.5446163880149817 -0.03490658503988659" actearly="true" ctrlrange="-7.19 7.19" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.7835 1.7835" />
+    <general name="LWristYaw" joint="LWristYaw" dyntype="integrator" actlimited="true" actrange="-1.8238690683340744 1.8238690683340744" actearly="true" ctrlrange="-24.6 24.6" gaintype="fixed" gainprm="3" biastype="affine" biasprm="0 -3 0" forcerange="-0.41 0.41" />
+    <general name="RShoulderPitch" joint="RShoulderPitch" dyntype="integrator" actlimited="true" actrange="-2.0856684561332237 2.0856684561332237" actearly="true" ctrlrange="-8.27 8.27" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.329 1.329" />
+    <general name="RShoulderRoll" joint="RShoulderRoll" dyntype="integrator" actlimited="true" actrange="-1.3264502315156905 0.3141592653589793" actearly="true" ctrlrange="-7.19 7.19" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.7835 1.7835" />
+    <general name="RElbowYaw" joint="RElbowYaw" dyntype="integrator" actlimited="true" actrange="-2.0856684561332237 2.0856684561332237" actearly="true" ctrlrange="-8.27 8.27" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.329 1.329" />
+    <general name="RElbowRoll" joint="RElbowRoll" dyntype="integrator" actlimited="true" actrange="0.03490658503988659 1.5446163880149817" actearly="true" ctrlrange="-7.19 7.19" gaintype="fixed" gainprm="12" biastype="affine" biasprm="0 -12 0" forcerange="-1.7835 1.7835" />
+    <general name="RWristYaw" joint="RWristYaw" dyntype="integrator" actlimited="true" actrange="-1.8238690683340744 1.8238690683340744" actearly="true" ctrlrange="-24.6 24.6" gaintype="fixed" gainprm="3" biastype="affine" biasprm="0 -3 0" forcerange="-0.41 0.41" />
+    <general name="LHipYawPitch" joint="LHipYawPitch" dyntype="integrator" actlimited="true" actrange="-1.145285055158679 0.7407177345463934" actearly="true" ctrlrange="-4.16 4.16" gaintype="fixed" gainprm="120" biastype="affine" biasprm="0 -120 0" forcerange="-11.97 11.97" />
+    <general name="LHipRoll" joint="LHipRoll" dyntype="integrator" actlimited="true" actrange="-0.3794345793835672 0.7904596182282319" actearly="true" ctrlrange="-4.16 4.16" gaintype="fixed" gainprm="120" biastype="affine" biasprm="0 -120 0" forcerange="-11.97 11.97" />
+    <general name="LHipPitch" joint="LHipPitch" dyntype="integrator" actlimited="true" actrange="-1.53588974175501 0.4839798015780276" actearly="true" ctrlrange="-6.4 6.4" gaintype="fixed" gainprm="110" biastype="affine" biasprm="0 -110 0" forcerange="-7.78 7.78" />
+    <general name="LKneePitch" joint="LKneePitch" dyntype="integrator" actlimited="true" actrange="-0.09232791743050003 2.1125465266139365" actearly="true" ctrlrange="-6.4 6.4" gaintype="fixed" gainprm="110" biastype="affine" biasprm="0 -110 0" forcerange="-7.78 7.78" />
+    <general name="LAnklePitch" joint="LAnklePitch" dyntype="integrator" actlimited="true" actrange="-1.1894418852341357 0.9225810426042026" actearly="true" ctrlrange="-6.4 6.4" gaintype="fixed" gainprm="110" biastype="affine" biasprm="0 -110 0" forcerange="-7.78 7.78" />
+    <general name="LAnkleRoll" joint="LAnkleRoll" dyntype="integrator" actlimited="true" actrange="-0.3977605365295077 0.7689920684287016" actearly="true" ctrlrange="-4.16 4.16" gaintype="fixed" gainprm="120" biastype="affine" biasprm="0 -120 0" forcerange="-11.97 11.97" />
+    <general name="RHipRoll" joint="RHipRoll" dyntype="integrator" actlimited="true" actrange="-0.7904596182282319 0.3794345793835672" actearly="true" ctrlrange="-4.16 4.16" gaintype="fixed" gainprm="120" biastype="affine" biasprm="0 -120 0" forcerange="-11.97 11.97" />
+    <general name="RHipPitch" joint="RHipPitch" dyntype="integrator" actlimited="true" actrange="-1.53588974175501 0.4839798015780276" actearly="true" ctrlrange="-6.4 6.4" gaintype="fixed" gainprm="110" biastype="affine" biasprm="0 -110 0" forcerange="-7.78 7.78" />
+    <general name="RKneePitch" joint="RKneePitch" dyntype="integrator" actlimited="true" actrange="-0.10297442586766545 2.120051442397512" actearly="true" ctrlrange="-6.4 6.4" gaintype="fixed" gainprm="110" biastype="affine" biasprm="0 -110 0" forcerange="-7.78 7.78" />
+    <general name="RAnklePitch" joint="RAnklePitch" dyntype="integrator" actlimited="true" actrange="-1.1863002925805457 0.9320058205649719" actearly="true" ctrlrange="-6.4 6.4" gaintype="fixed" gainprm="110" biastype="affine" biasprm="0 -110 0" forcerange="-7.78 7.78" />
+    <general name="RAnkleRoll" joint="RAnkleRoll" dyntype="integrator" actlimited="true" actrange="-0.7689920684287016 0.39793506945470714" actearly="true" ctrlrange="-4.16 4.16" gaintype="fixed" gainprm="120" biastype="affine" biasprm="0 -120 0" forcerange="-11.97 11.97" />
   </actuator>
   <sensor>
     <accelerometer name="accelerometer" site="imu" />
@@ -237,7 +237,7 @@
     <numeric name="stall_torque.RAnkleRoll" data="11.97" />
   </custom>
   <keyframe>
-    <key name="stand" qpos="0 0 0.317073276 1 0 0 0 0 0 1.45 0.15 -1.2 -0.5 0 1.45 -0.15 1.2 0.5 0 0 0 -0.4 0.8 -0.4 0 0 0 -0.4 0.8 -0.4 0" ctrl="0 0 1.45 0.15 -1.2 -0.5 0 1.45 -0.15 1.2 0.5 0 0 0 -0.4 0.8 -0.4 0 0 -0.4 0.8 -0.4 0" />
-    <key name="kick-ready" qpos="0 0 0.308251502 1 0 0 0 0 0 1.45 0.15 -1.2 -0.5 0 1.45 -0.15 1.2 0.5 0 0 0 -0.5 1 -0.5 0 0 0 -0.5 1 -0.5 0" ctrl="0 0 1.45 0.15 -1.2 -0.5 0 1.45 -0.15 1.2 0.5 0 0 0 -0.5 1 -0.5 0 0 -0.5 1 -0.5 0" />
+    <key name="stand" qpos="0 0 0.317073276 1 0 0 0 0 0 1.45 0.15 -1.2 -0.5 0 1.45 -0.15 1.2 0.5 0 0 0 -0.4 0.8 -0.4 0 0 0 -0.4 0.8 -0.4 0" act="0 0 1.45 0.15 -1.2 -0.5 0 1.45 -0.15 1.2 0.5 0 0 0 -0.4 0.8 -0.4 0 0 -0.4 0.8 -0.4 0" ctrl="0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0" />
+    <key name="kick-ready" qpos="0 0 0.308251502 1 0 0 0 0 0 1.45 0.15 -1.2 -0.5 0 1.45 -0.15 1.2 0.5 0 0 0 -0.5 1 -0.5 0 0 0 -0.5 1 -0.5 0" act="0 0 1.45 0.15 -1.2 -0.5 0 1.45 -0.15 1.2 0.5 0 0 0 -0.5 1 -0.5 0 0 -0.5 1 -0.5 0" ctrl="0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0" />
   </keyframe>
 </mujoco>

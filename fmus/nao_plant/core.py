@@ -38,6 +38,7 @@ ENCODER_RESOLUTION = math.radians(0.1)       # thesis 2.1.1: 0.1 deg
 ACC_RANGE = 2.0 * A.G                        # thesis 2.1.1: accelerometer up to 2 g
 GYRO_RANGE = math.radians(500.0)             # thesis 2.1.1: gyroscopes up to 500 deg/s
 FALLEN_TILT = math.radians(45.0)             # torso z axis further than this from vertical
+_UPRIGHT = math.cos(FALLEN_TILT)             # the torso z axis' world z component at that tilt
 FEET = ("LFoot", "RFoot")
 SIDES = ("L", "R")
 
@@ -83,7 +84,7 @@ _FSR = slice(_INDEX["fsr.L.FL"], _INDEX["fsr.L.FL"] + 8)
 _COM = slice(_INDEX["truth.com.x"], _INDEX["truth.com.x"] + 3)
 _ZMP = slice(_INDEX["truth.zmp.x"], _INDEX["truth.zmp.x"] + 2)
 _MOMENT = _INDEX["truth.ankle_moment.y"]
-_FZ = slice(_INDEX["truth.fz.L"], _INDEX["truth.fz.L"] + 2)
+_FZ_L, _FZ_R = _INDEX["truth.fz.L"], _INDEX["truth.fz.R"]
 _FALLEN = _INDEX["fallen"]
 _BALL = slice(_INDEX["ball.x"], _INDEX["ball.x"] + 4)
 
@@ -93,6 +94,7 @@ _FATAL_WARNINGS = np.array([int(w) for w in (      # in the order mj_step checks
     mujoco.mjtWarning.mjWARN_CONTACTFULL, mujoco.mjtWarning.mjWARN_CNSTRFULL, mujoco.mjtWarning.mjWARN_BADQACC)])
 # the full state mj_step depends on: time, qpos, qvel, act, ctrl, applied forces, warmstart, ...
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+_ROWS3 = np.arange(3)                        # a condim-3 contact's rows in efc_force: normal, two tangents
 
 
 class PhysicsError(RuntimeError):
@@ -207,12 +209,12 @@ class NaoPlant:
         mujoco.mj_resetDataKeyframe(model, data, model.key(config.initial_pose).id)
         if config.ball:
             x, y = config.ball_position or scene_ball_position(description_dir)
-            data.qpos[self._ball_q:self._ball_q + 2] = (x, y)
+            self._ball[0][:] = (x, y)
         # the keyframe has the soles exactly on the floor, unloaded: let contacts and servos
         # take the weight, so that t = 0 is a robot at rest (FSRs loaded, accelerometer 1 g)
         settle_ticks = round(config.settle_time * self._ticks_per_second)
         if settle_ticks:
-            self._physics(data.ctrl.copy(), settle_ticks)
+            self._physics(data.act.copy(), settle_ticks)
             data.time = 0.0
 
         # randomness: fixed per-sensor properties and per-sample draws from separate streams,
@@ -223,38 +225,80 @@ class NaoPlant:
         self._dropout_left = np.zeros(8, dtype=np.int64)     # physics ticks of dropout still to go
         self._fallen = False
 
-        self._out = np.zeros(len(OUTPUT_NAMES))
         self.values: list[float] = []
         mujoco.mj_forward(model, data)
         self._sample(0)
 
     # -- set-up -------------------------------------------------------------------------------
     def _index_model(self) -> None:
-        m = self.model
+        m, d = self.model, self.data
         self._q_adr = np.array([m.joint(j).qposadr[0] for j in robot.JOINT_NAMES])
-        self._act = np.array([m.actuator(j).id for j in robot.COMMANDED_JOINTS])
-        if not np.array_equal(self._act, np.arange(m.nu)):
-            raise RuntimeError("nao.xml: actuators must be the commanded joints in COMMANDED_JOINTS order")
+        if not np.array_equal(self._q_adr, self._q_adr[0] + np.arange(len(robot.JOINT_NAMES))):
+            raise RuntimeError("nao.xml: the joints' qpos must follow each other in JOINT_NAMES order")
+        act = np.array([m.actuator(j).id for j in robot.COMMANDED_JOINTS])
+        if not np.array_equal(act, np.arange(m.nu)) or not np.array_equal(m.actuator_actadr, np.arange(m.nu)):
+            raise RuntimeError("nao.xml: actuators must be the commanded joints in COMMANDED_JOINTS order, "
+                               "one activation each")
         self._lower = np.array([robot.JOINT_LIMITS[j][0] for j in robot.COMMANDED_JOINTS])
         self._upper = np.array([robot.JOINT_LIMITS[j][1] for j in robot.COMMANDED_JOINTS])
-        self._max_delta = (np.array([robot.SPEED_LIMITS[j] for j in robot.COMMANDED_JOINTS])
-                           * self.config.physics_timestep)
-        self._acc_adr = m.sensor("accelerometer").adr[0]
-        self._gyro_adr = m.sensor("gyro").adr[0]
-        self._fsr_adr = np.array([m.sensor(f"fsr.{s}.{f}").adr[0] for s in SIDES for f in A.FSR_ORDER])
+        self._speed = np.array([robot.SPEED_LIMITS[j] for j in robot.COMMANDED_JOINTS])
+        # the servo model (README.md, "servos"): the activation is the rate-limited target; a step
+        # drives it at the speed limit (ctrl) and narrows its clamp (actrange) to [act, q_ref]
+        self._actrange = m.actuator_actrange
+        self._joint_range = m.actuator_actrange.copy()
+        self._error = np.empty(m.nu)
+        # sensors off in the physics steps between samples (nothing in the dynamics reads them)
+        self._flags = int(m.opt.disableflags)
+        self._flags_sensors_off = self._flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+        # views into MjData (its arrays never move), so a step reads them without a binding call
+        self._act = d.act
+        self._ctrl = d.ctrl
+        self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
+        self._warnings = d.warning.number
+        self._joint_q = d.qpos[self._q_adr[0]:self._q_adr[-1] + 1]
+        acc, gyro = m.sensor("accelerometer").adr[0], m.sensor("gyro").adr[0]
+        fsr = np.array([m.sensor(f"fsr.{s}.{f}").adr[0] for s in SIDES for f in A.FSR_ORDER])
+        if not np.array_equal(fsr, fsr[0] + np.arange(8)):
+            raise RuntimeError("nao.xml: the FSR touch sensors must follow each other in FSR order")
+        self._acc_sensor = d.sensordata[acc:acc + 3]
+        self._gyro_sensor = d.sensordata[gyro:gyro + 3]
+        self._fsr_sensor = d.sensordata[fsr[0]:fsr[0] + 8]
         self._torso = m.body("Torso").id
         self._foot = {s: m.body(b).id for s, b in zip(SIDES, FEET)}
+        self._ankle = d.xpos[self._foot["L"]]
+        self._to_ankle = d.xmat[self._foot["L"]].reshape(3, 3)     # world <- ankle; row vector @ it: ankle frame
+        self._torso_com = d.subtree_com[self._torso]
+        self._torso_axes = d.xmat[self._torso]
         self._floor = m.geom("floor").id
-        # geom -> 0 left foot, 1 right foot, 2 other robot part, -1 not the robot
+        # the floor contact of a geom pair: 0 left foot, 1 right foot, 2 other robot part (+ 3 when
+        # the floor is the pair's second geom), -1 not the floor and the robot
         root = m.body_rootid[m.geom_bodyid]
-        self._geom_part = np.where(root == self._torso, 2, -1)
-        self._geom_part[m.geom_bodyid == self._foot["L"]] = 0
-        self._geom_part[m.geom_bodyid == self._foot["R"]] = 1
-        self._ball_q = self._ball_v = None
+        geom_part = np.where(root == self._torso, 2, -1)
+        geom_part[m.geom_bodyid == self._foot["L"]] = 0
+        geom_part[m.geom_bodyid == self._foot["R"]] = 1
+        robot_geoms = np.flatnonzero(geom_part >= 0)
+        self._pair_part = np.full((m.ngeom, m.ngeom), -1, dtype=np.int64)
+        self._pair_part[self._floor, robot_geoms] = geom_part[robot_geoms]
+        self._pair_part[robot_geoms, self._floor] = geom_part[robot_geoms] + 3
+        # elliptic cones, condim 3, no margin: a contact's force in its frame is its three rows of
+        # efc_force, as mj_contactForce copies them
+        floor_and_robot = np.append(robot_geoms, self._floor)
+        self._contact_rows = (m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and (m.geom_condim[floor_and_robot] == 3).all()
+                              and not m.geom_margin[floor_and_robot].any() and not m.geom_gap[floor_and_robot].any()
+                              and not m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_OVERRIDE)
+        self._out_views()
+        self._ball = None
         if self.config.ball:
-            self._ball_q = m.joint("ball").qposadr[0]
-            self._ball_v = m.joint("ball").dofadr[0]
+            q, v = m.joint("ball").qposadr[0], m.joint("ball").dofadr[0]
+            self._ball = (d.qpos[q:q + 2], d.qvel[v:v + 2])
         self._force6 = np.zeros(6)
+
+    def _out_views(self) -> None:
+        self._out = out = np.zeros(len(OUTPUT_NAMES))
+        self._out_q, self._out_acc, self._out_gyro, self._out_fsr = out[_Q], out[_ACC], out[_GYRO], out[_FSR]
+        self._out_com, self._out_zmp, self._out_ball = out[_COM], out[_ZMP], out[_BALL]
+        self._acc_offset = np.array(self.config.acc_offset, dtype=float)
 
     # -- core protocol ------------------------------------------------------------------------
     @property
@@ -296,8 +340,8 @@ class NaoPlant:
         q_ref = np.asarray(q_ref, dtype=float)
         if q_ref.shape != (len(INPUT_NAMES),):
             raise ValueError(f"nao_plant: q_ref needs {len(INPUT_NAMES)} values, got shape {q_ref.shape}")
-        bad = ~np.isfinite(q_ref) | (q_ref < self._lower) | (q_ref > self._upper)
-        if bad.any():
+        if not ((q_ref >= self._lower) & (q_ref <= self._upper)).all():      # false for NaN too
+            bad = ~np.isfinite(q_ref) | (q_ref < self._lower) | (q_ref > self._upper)
             raise ValueError("nao_plant: " + "; ".join(
                 f"input {INPUT_NAMES[i]} = {float(q_ref[i])!r} "
                 + ("is not a finite number" if not math.isfinite(q_ref[i]) else
@@ -319,31 +363,41 @@ class NaoPlant:
 
     # -- physics --------------------------------------------------------------------------------
     def _physics(self, q_ref: np.ndarray, ticks: int) -> None:
-        mujoco.mj_getState(self.model, self.data, self._step_start, _STATE_SPEC)
+        m, d = self.model, self.data
+        mujoco.mj_getState(m, d, self._step_start, _STATE_SPEC)
         self._advance(q_ref, ticks)
-        mujoco.mj_forward(self.model, self.data)     # sensors and contacts at the new time
+        mujoco.mj_forward(m, d)     # sensors and contacts at the new time
         if not self._physics_ok():
             self._diagnose(q_ref, ticks)
 
     def _advance(self, q_ref: np.ndarray, ticks: int, stop_on_warning: bool = False) -> None:
-        m, d = self.model, self.data
-        ctrl = d.ctrl
-        for done in range(ticks):
-            # the servo target moves towards q_ref at no more than the joint's speed limit
-            error = q_ref - ctrl
-            if not (error.any() or stop_on_warning):
-                mujoco.mj_step(m, d, ticks - done)
-                return
-            reached = np.abs(error) <= self._max_delta
-            ctrl[:] = np.where(reached, q_ref, ctrl + np.copysign(self._max_delta, error))
-            mujoco.mj_step(m, d)
-            if stop_on_warning and not self._physics_ok():
-                return
+        """`ticks` physics steps with the servo targets (the activations) moving towards q_ref at
+        the joints' speed limits: MuJoCo integrates act += ctrl dt and clamps it to actrange, so
+        with ctrl = +-speed limit and actrange = [act, q_ref] each physics step moves a target by
+        speed limit x dt or onto q_ref, and `actearly` drives the servo with the moved target.
+        Afterwards ctrl = 0 and the joint ranges again: a forward pass sees the targets as they are."""
+        m, d, act, actrange = self.model, self.data, self._act, self._actrange
+        np.copysign(self._speed, np.subtract(q_ref, act, out=self._error), out=self._ctrl)
+        np.minimum(act, q_ref, out=actrange[:, 0])
+        np.maximum(act, q_ref, out=actrange[:, 1])
+        m.opt.disableflags = self._flags_sensors_off
+        try:
+            if stop_on_warning:
+                for _ in range(ticks):
+                    mujoco.mj_step(m, d)
+                    if not self._physics_ok():
+                        break
+            else:
+                mujoco.mj_step(m, d, ticks)
+        finally:
+            m.opt.disableflags = self._flags
+            self._ctrl.fill(0.0)
+            actrange[:] = self._joint_range
 
     def _physics_ok(self) -> bool:
-        d = self.data
-        return not d.warning.number[_FATAL_WARNINGS].any() and bool(
-            np.isfinite(d.qacc).all() and np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        # a sum is finite only if every term is (these stay far below overflow: MuJoCo warns from 1e10)
+        return not self._warnings[_FATAL_WARNINGS].any() and math.isfinite(
+            self._qacc.sum() + self._qpos.sum() + self._qvel.sum())
 
     def _diagnose(self, q_ref: np.ndarray, ticks: int) -> None:
         """Replay the failed step physics step by physics step; raise naming the first failure."""
@@ -372,34 +426,35 @@ class NaoPlant:
     # -- sensors and ground truth ----------------------------------------------------------------
     def _sample(self, ticks: int) -> None:
         """Fill the output vector from the current (forwarded) MuJoCo data."""
-        cfg, d, out = self.config, self.data, self._out
+        cfg, out = self.config, self._out
 
-        q = d.qpos[self._q_adr]
         if cfg.encoder_resolution > 0.0:
-            q = np.round(q / cfg.encoder_resolution) * cfg.encoder_resolution
-        out[_Q] = q
+            np.multiply(np.round(self._joint_q / cfg.encoder_resolution), cfg.encoder_resolution, out=self._out_q)
+        else:
+            self._out_q[:] = self._joint_q
 
-        acc = d.sensordata[self._acc_adr:self._acc_adr + 3] + cfg.acc_offset
-        gyro = d.sensordata[self._gyro_adr:self._gyro_adr + 3].copy()
+        acc = self._acc_sensor + self._acc_offset
         if cfg.acc_noise > 0.0:
-            acc = acc + self._rng.normal(0.0, cfg.acc_noise, 3)
+            acc += self._rng.normal(0.0, cfg.acc_noise, 3)
+        gyro = self._gyro_sensor
         if cfg.gyro_noise > 0.0:
-            gyro += self._rng.normal(0.0, cfg.gyro_noise, 3)
-        out[_ACC] = np.clip(acc, -cfg.acc_range, cfg.acc_range)
-        out[_GYRO] = np.clip(gyro, -cfg.gyro_range, cfg.gyro_range)
-        out[_FSR] = self._fsr_readings(ticks)
+            gyro = gyro + self._rng.normal(0.0, cfg.gyro_noise, 3)
+        # clip(x, -r, r) as max then min (r > 0: the same values, signed zeros and NaN included)
+        np.minimum(np.maximum(acc, -cfg.acc_range, out=acc), cfg.acc_range, out=self._out_acc)
+        np.minimum(np.maximum(gyro, -cfg.gyro_range), cfg.gyro_range, out=self._out_gyro)
+        self._fsr_readings(ticks)
 
         self._ground_truth(out)
         out[_FALLEN] = self._fallen
-        if self._ball_q is not None:
-            out[_BALL] = (*d.qpos[self._ball_q:self._ball_q + 2], *d.qvel[self._ball_v:self._ball_v + 2])
+        if self._ball is not None:
+            self._out_ball[:2], self._out_ball[2:] = self._ball
         self.values = out.tolist()
 
-    def _fsr_readings(self, ticks: int) -> np.ndarray:
+    def _fsr_readings(self, ticks: int) -> None:
         """kg as NAOqi reports them: gain error, 0-25 N saturation, offset, noise, dropouts."""
-        cfg = self.config
-        force = self.data.sensordata[self._fsr_adr] * self._fsr_gain
-        kg = np.clip(force, 0.0, A.FSR_RANGE_N) / A.G + cfg.fsr_offset
+        cfg, kg = self.config, self._out_fsr
+        force = self._fsr_sensor * self._fsr_gain
+        np.add(np.divide(force.clip(0.0, A.FSR_RANGE_N, out=force), A.G, out=force), cfg.fsr_offset, out=kg)
         if cfg.fsr_noise > 0.0:       # Gaussian, truncated: the readings stay in signal_ranges.fsr_range
             bound = ranges.FSR_NOISE_CLIP * cfg.fsr_noise
             kg += np.clip(self._rng.normal(0.0, cfg.fsr_noise, 8), -bound, bound)
@@ -410,42 +465,52 @@ class NaoPlant:
                 starts = (self._rng.random(8) < p_start) & (self._dropout_left == 0)
                 self._dropout_left[starts] = round(cfg.fsr_dropout_duration * self._ticks_per_second)
             kg[self._dropout_left > 0] = 0.0
-        return kg
 
     def _ground_truth(self, out: np.ndarray) -> None:
         """CoM, CoP, ankle moment and normal forces from MuJoCo's contact forces (README.md)."""
         m, d = self.model, self.data
-        ankle = d.xpos[self._foot["L"]]
-        to_ankle = d.xmat[self._foot["L"]].reshape(3, 3)    # world <- ankle; row vector @ it: ankle frame
-        out[_COM] = (d.subtree_com[self._torso] - ankle) @ to_ankle
+        ankle, to_ankle = self._ankle, self._to_ankle
+        self._out_com[:] = (self._torso_com - ankle) @ to_ankle
 
         contact = d.contact
         geoms = contact.geom
-        floor_first = geoms[:, 0] == self._floor
-        other = np.where(floor_first, geoms[:, 1], geoms[:, 0])
-        part = np.where(floor_first | (geoms[:, 1] == self._floor), self._geom_part[other], -1)
-        touching = np.flatnonzero(part >= 0)
+        part = self._pair_part[geoms[:, 0], geoms[:, 1]]
+        touching = (part >= 0).nonzero()[0]
+        if not len(touching):
+            out[_FZ_L] = out[_FZ_R] = out[_MOMENT] = 0.0
+            self._out_zmp[:] = 0.0
+            if not self._fallen:
+                self._fallen = bool(self._torso_axes[8] < _UPRIGHT)
+            return
+        part = part[touching]
         local = np.zeros((len(touching), 6))
-        for k, i in enumerate(touching.tolist()):
-            mujoco.mj_contactForce(m, d, i, local[k])
+        if self._contact_rows:
+            local[:, :3] = d.efc_force[contact.efc_address[touching, None] + _ROWS3]
+        else:
+            for k, i in enumerate(touching.tolist()):
+                mujoco.mj_contactForce(m, d, i, local[k])
         # contact frame rows: normal (geom1 -> geom2), two tangents; the force acts on geom2
         forces = np.einsum("kji,kj->ki", contact.frame[touching].reshape(-1, 3, 3), local[:, :3])
-        forces[~floor_first[touching]] *= -1.0
-        part = part[touching]
+        top = part.max()
+        if top > 1:                      # rare: the floor second in a pair, or the floor on a robot part
+            flipped = part > 2
+            forces[flipped] *= -1.0
+            part[flipped] -= 3
+            top = part.max()
         fz = forces[:, 2]                                    # world z: the floor's normal
         points = (contact.pos[touching] - ankle) @ to_ankle  # ankle frame
-        out[_FZ] = (fz[part == 0].sum(), fz[part == 1].sum())
+        left = part == 0
+        out[_FZ_L] = fz[left].sum()
+        out[_FZ_R] = fz[part == 1].sum()
         total = fz.sum()
         # CoP of every floor contact, weighted by the normal force; 0 when nothing touches
-        out[_ZMP] = (fz @ points[:, :2]) / total if total > 1e-9 else 0.0
-        left = part == 0
+        self._out_zmp[:] = (fz @ points[:, :2]) / total if total > 1e-9 else 0.0
         r, f = points[left], forces[left] @ to_ankle
         out[_MOMENT] = (r[:, 2] @ f[:, 0]) - (r[:, 0] @ f[:, 2])   # y of sum(r x f), eq. 5.1 sign
 
         # latched: torso tilted beyond FALLEN_TILT, or the floor touches more than the feet
         if not self._fallen:
-            upright = d.xmat[self._torso][8]                 # torso z axis . world z
-            self._fallen = bool(upright < math.cos(FALLEN_TILT) or (part == 2).any())
+            self._fallen = bool(self._torso_axes[8] < _UPRIGHT or top == 2)   # torso z axis . world z
 
     # -- undoing a step (the FMU's transactional steps) ---------------------------------------------
     def checkpoint(self) -> tuple:
@@ -507,7 +572,7 @@ class NaoPlant:
         self._fallen = fallen
         self._failure = failure
         self.data.warning.number[:] = 0       # warnings of a failed step are not part of the state
-        self._out = outputs
+        self._out[:] = outputs
         self.values = outputs.tolist()
         # derived quantities (contacts, sensors) at the restored state, for others' reads of
         # plant.data; mj_forward leaves the state itself, including the warmstart, untouched

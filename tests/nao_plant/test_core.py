@@ -202,15 +202,15 @@ def test_commands_are_rate_limited_to_the_joint_speed_limits():
     target = dict(STAND, LKneePitch=1.6, LShoulderPitch=-0.5, LWristYaw=1.0)
     knee, shoulder, wrist = (INPUT_NAMES.index(f"q_ref.{j}") for j in ("LKneePitch", "LShoulderPitch",
                                                                         "LWristYaw"))
-    start = plant.data.ctrl.copy()
+    start = plant.data.act.copy()                  # the servo targets
     plant.step_vector(vector(target))
-    moved = plant.data.ctrl - start
+    moved = plant.data.act - start
     assert moved[knee] == pytest.approx(robot.SPEED_LIMITS["LKneePitch"] * 0.01, rel=1e-9)
     assert moved[shoulder] == pytest.approx(-robot.SPEED_LIMITS["LShoulderPitch"] * 0.01, rel=1e-9)
     assert moved[wrist] == pytest.approx(robot.SPEED_LIMITS["LWristYaw"] * 0.01, rel=1e-9)
     for _ in range(50):
         plant.step_vector(vector(target))
-    assert plant.data.ctrl[knee] == 1.6 and plant.data.ctrl[shoulder] == -0.5
+    assert plant.data.act[knee] == 1.6 and plant.data.act[shoulder] == -0.5
     # the servo follows, short of the target by no more than its torque limit allows: stall / kp
     for joint, target_angle in (("LShoulderPitch", -0.5), ("LWristYaw", 1.0)):
         kp = plant.model.actuator(joint).gainprm[0]
@@ -481,7 +481,7 @@ def test_violent_motions_take_the_joints_past_their_limits_by_less_than_the_enco
         rng = np.random.default_rng(1)
         plant = NaoPlant(PlantConfig(initial_pose="kick-ready", ball=True, physics_timestep=0.005,
                                      encoder_resolution=0.0))
-        q_ref = plant.data.ctrl.copy()
+        q_ref = plant.data.act.copy()
         for k in range(300):
             if (mode == "bang" and k % 20 == 0) or (mode == "fall" and k == 0):
                 q_ref = np.where(rng.random(len(q_ref)) < 0.5, lower, upper)

@@ -1,6 +1,7 @@
 """An independent truth for the rigid-body ZMP: the NAO standing in MuJoCo, arms swinging.
 
-Position actuators (data.ctrl) hold the stand pose; both ShoulderPitch targets swing
+The servos hold the stand pose (their targets are the activations, data.act, with ctrl = 0:
+nao_plant/README.md); both ShoulderPitch targets swing
 sinusoidally. Every 10 ms the sensors are sampled as the estimator sees them (angles
 quantised to the encoder resolution, MuJoCo's accelerometer and gyro) together with the
 CoP of the contact forces (mj_contactForce), in the left ankle frame.
@@ -52,7 +53,7 @@ def simulate(duration: float = 4.0, settle: float = 1.0, amplitude: float = 0.3,
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
     arms = [model.actuator(n).id for n in ("LShoulderPitch", "RShoulderPitch")]
-    rest = data.ctrl[arms].copy()
+    rest = data.act[arms].copy()
     floor, foot, torso = model.geom("floor").id, model.body("LFoot").id, model.body("Torso").id
     q_adr = np.array([model.joint(n).qposadr[0] for n in robot.JOINT_NAMES])
     acc_adr, gyro_adr = model.sensor("accelerometer").adr[0], model.sensor("gyro").adr[0]
@@ -63,7 +64,7 @@ def simulate(duration: float = 4.0, settle: float = 1.0, amplitude: float = 0.3,
         for i in range(substeps):
             t = k * CYCLE + (0 if hold_commands else i * model.opt.timestep) - settle
             swing = amplitude * math.sin(2 * math.pi * frequency * t) if t > 0 else 0.0
-            data.ctrl[arms] = rest + swing
+            data.act[arms] = rest + swing
             mujoco.mj_step(model, data)
         mujoco.mj_forward(model, data)          # sensors and contacts at the sampled state
         if (k + 1) * CYCLE <= settle:
