@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import operator
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,22 +80,19 @@ OUTPUT_NAMES: tuple[str, ...] = (
 _INDEX = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 _Q = slice(_INDEX["q.HeadYaw"], _INDEX["q.HeadYaw"] + len(robot.JOINT_NAMES))
 _ACC = slice(_INDEX["acc.x"], _INDEX["acc.x"] + 3)
-_GYRO = slice(_INDEX["gyro.x"], _INDEX["gyro.x"] + 3)
 _FSR = slice(_INDEX["fsr.L.FL"], _INDEX["fsr.L.FL"] + 8)
 _COM = slice(_INDEX["truth.com.x"], _INDEX["truth.com.x"] + 3)
-_ZMP = slice(_INDEX["truth.zmp.x"], _INDEX["truth.zmp.x"] + 2)
-_MOMENT = _INDEX["truth.ankle_moment.y"]
-_FZ_L, _FZ_R = _INDEX["truth.fz.L"], _INDEX["truth.fz.R"]
 _FALLEN = _INDEX["fallen"]
+_TRUTH = slice(_COM.start, _FALLEN + 1)       # com.x, .y, .z, zmp.x, .y, ankle_moment.y, fz.L, fz.R, fallen
 _BALL = slice(_INDEX["ball.x"], _INDEX["ball.x"] + 4)
 
 # MuJoCo warnings that mean the step's result is not physics (state blown up, buffers full)
 _FATAL_WARNINGS = np.array([int(w) for w in (      # in the order mj_step checks them
     mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL,
     mujoco.mjtWarning.mjWARN_CONTACTFULL, mujoco.mjtWarning.mjWARN_CNSTRFULL, mujoco.mjtWarning.mjWARN_BADQACC)])
+_fatal_counts = operator.itemgetter(*_FATAL_WARNINGS.tolist())   # of warning.number.tolist()
 # the full state mj_step depends on: time, qpos, qvel, act, ctrl, applied forces, warmstart, ...
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
-_ROWS3 = np.arange(3)                        # a condim-3 contact's rows in efc_force: normal, two tangents
 
 
 class PhysicsError(RuntimeError):
@@ -222,6 +220,7 @@ class NaoPlant:
         fixed = np.random.default_rng([config.seed, 1])
         self._fsr_gain = 1.0 + config.fsr_gain_error * fixed.uniform(-1.0, 1.0, 8)
         self._rng = np.random.default_rng([config.seed, 2])
+        self._sensor_model()
         self._dropout_left = np.zeros(8, dtype=np.int64)     # physics ticks of dropout still to go
         self._fallen = False
 
@@ -248,6 +247,7 @@ class NaoPlant:
         self._joint_range = m.actuator_actrange.copy()
         self._error = np.empty(m.nu)
         # sensors off in the physics steps between samples (nothing in the dynamics reads them)
+        self._opt = m.opt
         self._flags = int(m.opt.disableflags)
         self._flags_sensors_off = self._flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
@@ -257,17 +257,16 @@ class NaoPlant:
         self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
         self._warnings = d.warning.number
         self._joint_q = d.qpos[self._q_adr[0]:self._q_adr[-1] + 1]
-        acc, gyro = m.sensor("accelerometer").adr[0], m.sensor("gyro").adr[0]
-        fsr = np.array([m.sensor(f"fsr.{s}.{f}").adr[0] for s in SIDES for f in A.FSR_ORDER])
-        if not np.array_equal(fsr, fsr[0] + np.arange(8)):
-            raise RuntimeError("nao.xml: the FSR touch sensors must follow each other in FSR order")
-        self._acc_sensor = d.sensordata[acc:acc + 3]
-        self._gyro_sensor = d.sensordata[gyro:gyro + 3]
-        self._fsr_sensor = d.sensordata[fsr[0]:fsr[0] + 8]
+        # accelerometer, gyro and the eight touch sensors: one block, as the outputs acc, gyro, fsr
+        adr = [int(m.sensor(name).adr[0]) for name in ("accelerometer", "gyro", *(f"fsr.{s}.{f}" for s in SIDES
+                                                                                for f in A.FSR_ORDER))]
+        if adr != [adr[0], adr[0] + 3, *range(adr[0] + 6, adr[0] + 14)]:
+            raise RuntimeError("nao.xml: the sensors must be accelerometer, gyro, then the FSRs in FSR order")
+        self._sensors = d.sensordata[adr[0]:adr[0] + 14]
         self._torso = m.body("Torso").id
         self._foot = {s: m.body(b).id for s, b in zip(SIDES, FEET)}
         self._ankle = d.xpos[self._foot["L"]]
-        self._to_ankle = d.xmat[self._foot["L"]].reshape(3, 3)     # world <- ankle; row vector @ it: ankle frame
+        self._ankle_axes = d.xmat[self._foot["L"]]           # world <- ankle, row-major
         self._torso_com = d.subtree_com[self._torso]
         self._torso_axes = d.xmat[self._torso]
         self._floor = m.geom("floor").id
@@ -278,9 +277,10 @@ class NaoPlant:
         geom_part[m.geom_bodyid == self._foot["L"]] = 0
         geom_part[m.geom_bodyid == self._foot["R"]] = 1
         robot_geoms = np.flatnonzero(geom_part >= 0)
-        self._pair_part = np.full((m.ngeom, m.ngeom), -1, dtype=np.int64)
-        self._pair_part[self._floor, robot_geoms] = geom_part[robot_geoms]
-        self._pair_part[robot_geoms, self._floor] = geom_part[robot_geoms] + 3
+        pair_part = np.full((m.ngeom, m.ngeom), -1, dtype=np.int64)
+        pair_part[self._floor, robot_geoms] = geom_part[robot_geoms]
+        pair_part[robot_geoms, self._floor] = geom_part[robot_geoms] + 3
+        self._pair_part = pair_part.tolist()
         # elliptic cones, condim 3, no margin: a contact's force in its frame is its three rows of
         # efc_force, as mj_contactForce copies them
         floor_and_robot = np.append(robot_geoms, self._floor)
@@ -296,9 +296,23 @@ class NaoPlant:
 
     def _out_views(self) -> None:
         self._out = out = np.zeros(len(OUTPUT_NAMES))
-        self._out_q, self._out_acc, self._out_gyro, self._out_fsr = out[_Q], out[_ACC], out[_GYRO], out[_FSR]
-        self._out_com, self._out_zmp, self._out_ball = out[_COM], out[_ZMP], out[_BALL]
-        self._acc_offset = np.array(self.config.acc_offset, dtype=float)
+        self._out_q, self._out_sensors, self._out_fsr = out[_Q], out[_ACC.start:_FSR.stop], out[_FSR]
+        self._out_ball = out[_BALL]
+        self._q_scratch = np.empty(len(robot.JOINT_NAMES))
+        self._sensor_scratch = np.empty(14)
+
+    def _sensor_model(self) -> None:
+        """The constants of `_sample`'s one pass over accelerometer, gyro and FSRs (in that order):
+        reading = clip(raw x gain + offset_before, low, high) / divisor + offset_after. Each sensor
+        gets its own formula: 1.0 and -0.0 (x * 1.0, x / 1.0 and x + -0.0 are x, bit for bit) where
+        it has no such term."""
+        cfg, three, eight = self.config, np.ones(3), np.ones(8)
+        self._sensor_gain = np.concatenate([three, three, self._fsr_gain])
+        self._sensor_offset_before = np.concatenate([cfg.acc_offset, -0.0 * three, -0.0 * eight])
+        self._sensor_low = np.concatenate([-cfg.acc_range * three, -cfg.gyro_range * three, 0.0 * eight])
+        self._sensor_high = np.concatenate([cfg.acc_range * three, cfg.gyro_range * three, A.FSR_RANGE_N * eight])
+        self._sensor_divisor = np.concatenate([three, three, A.G * eight])
+        self._sensor_offset_after = np.concatenate([-0.0 * three, -0.0 * three, cfg.fsr_offset * eight])
 
     # -- core protocol ------------------------------------------------------------------------
     @property
@@ -380,7 +394,7 @@ class NaoPlant:
         np.copysign(self._speed, np.subtract(q_ref, act, out=self._error), out=self._ctrl)
         np.minimum(act, q_ref, out=actrange[:, 0])
         np.maximum(act, q_ref, out=actrange[:, 1])
-        m.opt.disableflags = self._flags_sensors_off
+        self._opt.disableflags = self._flags_sensors_off
         try:
             if stop_on_warning:
                 for _ in range(ticks):
@@ -390,14 +404,14 @@ class NaoPlant:
             else:
                 mujoco.mj_step(m, d, ticks)
         finally:
-            m.opt.disableflags = self._flags
+            self._opt.disableflags = self._flags
             self._ctrl.fill(0.0)
             actrange[:] = self._joint_range
 
     def _physics_ok(self) -> bool:
         # a sum is finite only if every term is (these stay far below overflow: MuJoCo warns from 1e10)
-        return not self._warnings[_FATAL_WARNINGS].any() and math.isfinite(
-            self._qacc.sum() + self._qpos.sum() + self._qvel.sum())
+        return not any(_fatal_counts(self._warnings.tolist())) and math.isfinite(
+            np.add.reduce(self._qacc) + np.add.reduce(self._qpos) + np.add.reduce(self._qvel))
 
     def _diagnose(self, q_ref: np.ndarray, ticks: int) -> None:
         """Replay the failed step physics step by physics step; raise naming the first failure."""
@@ -426,35 +440,35 @@ class NaoPlant:
     # -- sensors and ground truth ----------------------------------------------------------------
     def _sample(self, ticks: int) -> None:
         """Fill the output vector from the current (forwarded) MuJoCo data."""
-        cfg, out = self.config, self._out
+        cfg = self.config
 
-        if cfg.encoder_resolution > 0.0:
-            np.multiply(np.round(self._joint_q / cfg.encoder_resolution), cfg.encoder_resolution, out=self._out_q)
+        if cfg.encoder_resolution > 0.0:     # round(q / r) * r (rint: numpy's round to 0 decimals)
+            np.multiply(np.rint(np.divide(self._joint_q, cfg.encoder_resolution, out=self._q_scratch),
+                                out=self._q_scratch), cfg.encoder_resolution, out=self._out_q)
         else:
             self._out_q[:] = self._joint_q
 
-        acc = self._acc_sensor + self._acc_offset
+        # accelerometer (+ offset, + noise, clipped at its range), gyro (+ noise, clipped), FSRs
+        # (gain error, clipped at 0-25 N, in kg, + offset): the formulas of README.md, one pass
+        raw = np.multiply(self._sensors, self._sensor_gain, out=self._sensor_scratch)
+        np.add(raw, self._sensor_offset_before, out=raw)
         if cfg.acc_noise > 0.0:
-            acc += self._rng.normal(0.0, cfg.acc_noise, 3)
-        gyro = self._gyro_sensor
+            raw[0:3] += self._rng.normal(0.0, cfg.acc_noise, 3)
         if cfg.gyro_noise > 0.0:
-            gyro = gyro + self._rng.normal(0.0, cfg.gyro_noise, 3)
-        # clip(x, -r, r) as max then min (r > 0: the same values, signed zeros and NaN included)
-        np.minimum(np.maximum(acc, -cfg.acc_range, out=acc), cfg.acc_range, out=self._out_acc)
-        np.minimum(np.maximum(gyro, -cfg.gyro_range), cfg.gyro_range, out=self._out_gyro)
-        self._fsr_readings(ticks)
+            raw[3:6] += self._rng.normal(0.0, cfg.gyro_noise, 3)
+        raw.clip(self._sensor_low, self._sensor_high, out=raw)
+        np.add(np.divide(raw, self._sensor_divisor, out=raw), self._sensor_offset_after, out=self._out_sensors)
+        if cfg.fsr_noise > 0.0 or cfg.fsr_dropout_rate > 0.0:
+            self._fsr_imperfections(ticks)
 
-        self._ground_truth(out)
-        out[_FALLEN] = self._fallen
+        self._ground_truth()
         if self._ball is not None:
             self._out_ball[:2], self._out_ball[2:] = self._ball
-        self.values = out.tolist()
+        self.values = self._out.tolist()
 
-    def _fsr_readings(self, ticks: int) -> None:
-        """kg as NAOqi reports them: gain error, 0-25 N saturation, offset, noise, dropouts."""
+    def _fsr_imperfections(self, ticks: int) -> None:
+        """Noise and dropouts on the FSR readings (kg)."""
         cfg, kg = self.config, self._out_fsr
-        force = self._fsr_sensor * self._fsr_gain
-        np.add(np.divide(force.clip(0.0, A.FSR_RANGE_N, out=force), A.G, out=force), cfg.fsr_offset, out=kg)
         if cfg.fsr_noise > 0.0:       # Gaussian, truncated: the readings stay in signal_ranges.fsr_range
             bound = ranges.FSR_NOISE_CLIP * cfg.fsr_noise
             kg += np.clip(self._rng.normal(0.0, cfg.fsr_noise, 8), -bound, bound)
@@ -466,51 +480,70 @@ class NaoPlant:
                 self._dropout_left[starts] = round(cfg.fsr_dropout_duration * self._ticks_per_second)
             kg[self._dropout_left > 0] = 0.0
 
-    def _ground_truth(self, out: np.ndarray) -> None:
-        """CoM, CoP, ankle moment and normal forces from MuJoCo's contact forces (README.md)."""
+    def _ground_truth(self) -> None:
+        """CoM, CoP, ankle moment and normal forces from MuJoCo's contact forces (README.md), and
+        the fall detector. A handful of contacts: Python floats, cheaper than numpy calls."""
         m, d = self.model, self.data
-        ankle, to_ankle = self._ankle, self._to_ankle
-        self._out_com[:] = (self._torso_com - ankle) @ to_ankle
+        ax, ay, az = self._ankle.tolist()
+        # ankle-frame coordinates of a world vector v: v @ R, R = the ankle's xmat (world <- ankle)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._ankle_axes.tolist()
+        cx, cy, cz = self._torso_com.tolist()
+        cx, cy, cz = cx - ax, cy - ay, cz - az
 
-        contact = d.contact
-        geoms = contact.geom
-        part = self._pair_part[geoms[:, 0], geoms[:, 1]]
-        touching = (part >= 0).nonzero()[0]
-        if not len(touching):
-            out[_FZ_L] = out[_FZ_R] = out[_MOMENT] = 0.0
-            self._out_zmp[:] = 0.0
-            if not self._fallen:
-                self._fallen = bool(self._torso_axes[8] < _UPRIGHT)
-            return
-        part = part[touching]
-        local = np.zeros((len(touching), 6))
-        if self._contact_rows:
-            local[:, :3] = d.efc_force[contact.efc_address[touching, None] + _ROWS3]
-        else:
-            for k, i in enumerate(touching.tolist()):
-                mujoco.mj_contactForce(m, d, i, local[k])
-        # contact frame rows: normal (geom1 -> geom2), two tangents; the force acts on geom2
-        forces = np.einsum("kji,kj->ki", contact.frame[touching].reshape(-1, 3, 3), local[:, :3])
-        top = part.max()
-        if top > 1:                      # rare: the floor second in a pair, or the floor on a robot part
-            flipped = part > 2
-            forces[flipped] *= -1.0
-            part[flipped] -= 3
-            top = part.max()
-        fz = forces[:, 2]                                    # world z: the floor's normal
-        points = (contact.pos[touching] - ankle) @ to_ankle  # ankle frame
-        left = part == 0
-        out[_FZ_L] = fz[left].sum()
-        out[_FZ_R] = fz[part == 1].sum()
-        total = fz.sum()
+        total = zmp_x = zmp_y = fz_left = fz_right = moment_zx = moment_xz = 0.0
+        on_body = False
+        ncon = d.ncon
+        if ncon:
+            contact, pair_part = d.contact, self._pair_part
+            efc = d.efc_force.tolist() if self._contact_rows else None
+            force = self._force6
+            for i, ((g1, g2), address, frame, (px, py, pz)) in enumerate(zip(
+                    contact.geom.tolist(), contact.efc_address.tolist(), contact.frame.tolist(),
+                    contact.pos.tolist())):
+                part = pair_part[g1][g2]
+                if part < 0:
+                    continue
+                # the force in the contact frame: normal, two tangents (elliptic cones: efc_force's rows)
+                if efc is not None:
+                    f0, f1, f2 = efc[address:address + 3]
+                else:
+                    mujoco.mj_contactForce(m, d, i, force)
+                    f0, f1, f2 = force[:3].tolist()
+                # world frame (the frame's rows: normal geom1 -> geom2, tangents); it acts on geom2
+                n0, n1, n2, t0, t1, t2, s0, s1, s2 = frame
+                fx = n0 * f0 + t0 * f1 + s0 * f2
+                fy = n1 * f0 + t1 * f1 + s1 * f2
+                fz = n2 * f0 + t2 * f1 + s2 * f2
+                if part > 2:                          # the floor is geom2: the force on the robot is -f
+                    fx, fy, fz, part = -fx, -fy, -fz, part - 3
+                px, py, pz = px - ax, py - ay, pz - az
+                x = px * r00 + py * r10 + pz * r20          # contact point, ankle frame
+                y = px * r01 + py * r11 + pz * r21
+                total += fz                                  # world z: the floor's normal
+                zmp_x += fz * x
+                zmp_y += fz * y
+                if part == 0:
+                    fz_left += fz
+                    z = px * r02 + py * r12 + pz * r22
+                    moment_zx += z * (fx * r00 + fy * r10 + fz * r20)
+                    moment_xz += x * (fx * r02 + fy * r12 + fz * r22)
+                elif part == 1:
+                    fz_right += fz
+                else:
+                    on_body = True
         # CoP of every floor contact, weighted by the normal force; 0 when nothing touches
-        self._out_zmp[:] = (fz @ points[:, :2]) / total if total > 1e-9 else 0.0
-        r, f = points[left], forces[left] @ to_ankle
-        out[_MOMENT] = (r[:, 2] @ f[:, 0]) - (r[:, 0] @ f[:, 2])   # y of sum(r x f), eq. 5.1 sign
-
-        # latched: torso tilted beyond FALLEN_TILT, or the floor touches more than the feet
+        if total > 1e-9:
+            zmp_x, zmp_y = zmp_x / total, zmp_y / total
+        else:
+            zmp_x = zmp_y = 0.0
+        # latched: torso tilted beyond FALLEN_TILT (its z axis . world z), or the floor touches
+        # more than the feet
         if not self._fallen:
-            self._fallen = bool(self._torso_axes[8] < _UPRIGHT or top == 2)   # torso z axis . world z
+            self._fallen = bool(self._torso_axes[8] < _UPRIGHT or on_body)
+        self._out[_TRUTH] = (cx * r00 + cy * r10 + cz * r20, cx * r01 + cy * r11 + cz * r21,
+                             cx * r02 + cy * r12 + cz * r22, zmp_x, zmp_y,
+                             moment_zx - moment_xz,          # y of sum(r x f), eq. 5.1 sign
+                             fz_left, fz_right, self._fallen)
 
     # -- undoing a step (the FMU's transactional steps) ---------------------------------------------
     def checkpoint(self) -> tuple:
