@@ -269,6 +269,7 @@ class NaoPlant:
         self._ankle_axes = d.xmat[self._foot["L"]]           # world <- ankle, row-major
         self._torso_com = d.subtree_com[self._torso]
         self._torso_axes = d.xmat[self._torso]
+        self._push = d.xfrc_applied[self._torso, :2]         # the push inputs: world force on the torso
         self._floor = m.geom("floor").id
         # the floor contact of a geom pair: 0 left foot, 1 right foot, 2 other robot part (+ 3 when
         # the floor is the pair's second geom), -1 not the floor and the robot
@@ -370,7 +371,7 @@ class NaoPlant:
             raise ValueError(f"nao_plant: duration {duration!r} s is not a whole multiple of the "
                              f"physics timestep {self.config.physics_timestep} s")
         ticks = round(ticks)
-        self.data.xfrc_applied[self._torso, :2] = push      # held over the step (zero-order hold)
+        self._push[:] = push                              # held over the step (zero-order hold)
         self._physics(q_ref, ticks)
         self._ticks += ticks
         self._sample(ticks)
