@@ -355,7 +355,7 @@ class NaoPlant:
         q_ref = np.asarray(q_ref, dtype=float)
         if q_ref.shape != (len(INPUT_NAMES),):
             raise ValueError(f"nao_plant: q_ref needs {len(INPUT_NAMES)} values, got shape {q_ref.shape}")
-        if not ((q_ref >= self._lower) & (q_ref <= self._upper)).all():      # false for NaN too
+        if np.count_nonzero((q_ref >= self._lower) & (q_ref <= self._upper)) != len(q_ref):   # NaN: outside
             bad = ~np.isfinite(q_ref) | (q_ref < self._lower) | (q_ref > self._upper)
             raise ValueError("nao_plant: " + "; ".join(
                 f"input {INPUT_NAMES[i]} = {float(q_ref[i])!r} "
@@ -410,9 +410,9 @@ class NaoPlant:
             actrange[:] = self._joint_range
 
     def _physics_ok(self) -> bool:
-        # a sum is finite only if every term is (these stay far below overflow: MuJoCo warns from 1e10)
+        # x . x is finite only if every x_i is (or below 1e154: MuJoCo warns from 1e10 on, BADQACC)
         return not any(_fatal_counts(self._warnings.tolist())) and math.isfinite(
-            np.add.reduce(self._qacc) + np.add.reduce(self._qpos) + np.add.reduce(self._qvel))
+            np.dot(self._qacc, self._qacc) + np.dot(self._qpos, self._qpos) + np.dot(self._qvel, self._qvel))
 
     def _diagnose(self, q_ref: np.ndarray, ticks: int) -> None:
         """Replay the failed step physics step by physics step; raise naming the first failure."""
