@@ -9,8 +9,8 @@ the figures the tests and the README assert, the same way for every candidate:
 
 - physics: MuJoCo's `mj_step` as the plant calls it (ten physics steps per 10 ms step), over the
   plant inputs of the candidate's own `reality` kick; per 10 ms step, the least of `--repeats`
-  replays, interleaved with the other candidates' (a shared machine drifts), and its ratio to the
-  default's. `--instructions`: also the instructions inside mj_step per step, counted by valgrind
+  replays, interleaved with the other candidates' (a shared machine drifts), and the median of
+  its ratios to the default's replay of the same round. `--instructions`: also the instructions inside mj_step per step, counted by valgrind
   (callgrind, `--toggle-collect=mj_step`: the same on a loaded machine; a few minutes).
 - standing 5 s (`tests/nao_plant`): the torso's height drift, the FSR sum (min, max).
 - single support (the tests' scripted motion): the largest |FSR CoP - truth ZMP|, x or y.
@@ -198,7 +198,9 @@ def single_support(candidate: Candidate, folder: Path) -> dict:
         out = plant.outputs()
         if out["truth.fz.R"] == 0.0:
             forces = np.array([out[f"fsr.L.{f}"] for f in A.FSR_ORDER])
-            errors.append(forces @ lever / forces.sum() - [out["truth.zmp.x"], out["truth.zmp.y"]])
+            # no load on the left FSRs either: the robot is off the floor, no CoP to compare
+            errors.append(forces @ lever / forces.sum() - [out["truth.zmp.x"], out["truth.zmp.y"]]
+                          if forces.sum() > 0.0 else [math.inf, math.inf])
     return {"cop_error_mm": float(np.abs(errors).max() * 1000) if errors else math.inf,
             "single_support_s": len(errors) * 0.01}
 
@@ -329,14 +331,18 @@ def compare(row: dict, default: dict) -> dict:
               and abs(stand["fsr_sum_kg"][1] - M_NAO) < 0.01 * M_NAO and single["cop_error_mm"] < 2.0
               and not stand["fallen"])
     physics = min(row["physics_s"])
-    return {"physics_us": physics * 1e6, "physics_ratio": physics / min(default["physics_s"]),
+    counted = "instructions_per_step" in row
+    # the ratio round by round (the default was timed in the same round): a slow spell cancels
+    ratio = float(np.median(np.array(row["physics_s"]) / np.array(default["physics_s"])))
+    return {"physics_us": physics * 1e6, "physics_ratio": ratio,
+            "instructions_ratio": row["instructions_per_step"] / default["instructions_per_step"] if counted else None,
             "changes": changes, "table_unchanged": same_table, "csv_identical": identical, "fallen": fallen,
             "within_tolerance": same_table and not fallen and limits}
 
 
 def markdown(rows: list[dict], instructions: bool) -> str:
-    head = ["candidate", "mj_step per 10 ms step (us)", "vs default"]
-    head += ["instructions per step"] if instructions else []
+    head = ["candidate", "mj_step per 10 ms step: us (vs default)"]
+    head += ["instructions per step (vs default)"] if instructions else []
     head += ["standing drift (mm)", "FSR sum (kg)", "single support: FSR CoP - truth (mm)",
              "kick: largest change of peak ZMP / RMS estimate (mm)", "ball speed (m/s)", "arm (deg)",
              "README table unchanged", "CSVs identical", "within tolerance"]
@@ -344,8 +350,8 @@ def markdown(rows: list[dict], instructions: bool) -> str:
     for r in rows:
         ch = r["changes"]
         rms = max(v for k, v in ch.items() if k.startswith("rms_"))
-        cells = [f"`{r['candidate']}`: {r['what']}", f"{r['physics_us']:.0f}", f"{r['physics_ratio']:.2f}"]
-        cells += [f"{r['instructions_per_step'] / 1e3:.0f}k"] if instructions else []
+        cells = [f"`{r['candidate']}`: {r['what']}", f"{r['physics_us']:.0f} ({r['physics_ratio']:.2f})"]
+        cells += [f"{r['instructions_per_step'] / 1e3:.0f}k ({r['instructions_ratio']:.3f})"] if instructions else []
         lo, hi = r["standing"]["fsr_sum_kg"]
         cells += [f"{r['standing']['drift_mm']:.4f}", f"{lo:.4f}-{hi:.4f}", f"{r['single_support']['cop_error_mm']:.4f}",
                   f"{ch['peak_zmp'] * 1000:.2f} / {rms * 1000:.2f}", f"{ch['ball_speed']:.3f}",
@@ -363,6 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="timed replays of each candidate (the least counts)")
     parser.add_argument("--instructions", action="store_true", help="also count mj_step's instructions (valgrind)")
     parser.add_argument("--json", type=Path, help="write the rows here too")
+    parser.add_argument("--from-json", type=Path, help="print the table of rows written by --json, run nothing")
     parser.add_argument("--replay", help=argparse.SUPPRESS)
     parser.add_argument("--commands", help=argparse.SUPPRESS)
     parser.add_argument("--folder", help=argparse.SUPPRESS)
@@ -371,6 +378,10 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(args.candidates) - {c.name for c in CANDIDATES})
     if unknown:
         parser.error(f"unknown candidates {unknown}; known: {[c.name for c in CANDIDATES]}")
+    if args.from_json:
+        rows = json.loads(args.from_json.read_text())
+        print(markdown(rows, all("instructions_per_step" in r for r in rows)))
+        return 0
     if not args.ssp.exists():
         parser.error(f"{args.ssp}: no such SSP (naokick build writes build/nao_kick.ssp)")
     if args.replay:
