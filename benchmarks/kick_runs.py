@@ -13,9 +13,11 @@ Rows (the same SSP, parameter set `reality`, 10 ms steps, the SSD's stop time; n
 recorded, no video):
 
 - physics: MuJoCo alone, `mj_step` only, with the kick's contacts: the plant core is driven once
-  by the reference run's plant inputs (untimed) while every `mj_step` call's controls are
-  recorded; then the plant's MjData goes back to its state after initialisation and the
-  recorded calls are replayed (controls set, `mj_step`; 10 physics steps per 10 ms), timed.
+  by the reference run's plant inputs (untimed) while what each `mj_step` call runs with is
+  recorded (the controls, the servo targets' clamps `actuator_actrange` and the option flags:
+  the plant's servo model and its sensors off, fmus/nao_plant/README.md); then the plant's MjData
+  goes back to its state after initialisation and the recorded calls are replayed (those set,
+  `mj_step`; 10 physics steps per 10 ms), timed.
   No servo loop, sensors, ground truth or FMI: the floor of this model's physics.
 - plant_core: `NaoPlant.step_vector` alone, driven by the plant inputs of the reference run
   (computed from its CSV through the SSD's connections): the plant's own floor.
@@ -199,11 +201,11 @@ def run_physics(ssp: Path, reference: Path, stop: Fraction | None = None) -> dic
         start_state = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, start_state, spec)
         # 1. the plant core's run, every mj_step call's controls and step count recorded (untimed)
-        calls: list[tuple[np.ndarray, int]] = []
+        calls: list[tuple[np.ndarray, np.ndarray, int, int]] = []
         step = mujoco.mj_step
 
         def recorded(m, d, nstep=1):
-            calls.append((d.ctrl.copy(), nstep))
+            calls.append((d.ctrl.copy(), m.actuator_actrange.copy(), int(m.opt.disableflags), nstep))
             step(m, d, nstep)
 
         mujoco.mj_step = recorded
@@ -215,13 +217,17 @@ def run_physics(ssp: Path, reference: Path, stop: Fraction | None = None) -> dic
         expected = data.qpos.copy()
         # 2. the same calls again from the state after initialisation: mj_step alone, timed
         mujoco.mj_setState(model, data, start_state, spec)
-        ctrl = data.ctrl
+        ctrl, clamps, option = data.ctrl, model.actuator_actrange, model.opt
+        joint_ranges, flags = clamps.copy(), int(option.disableflags)
         replay = time.perf_counter()
-        for controls, nstep in calls:
+        for controls, ranges, disabled, nstep in calls:
             ctrl[:] = controls
+            clamps[:] = ranges
+            option.disableflags = disabled
             step(model, data, nstep)
         done = time.perf_counter()
-    physics_steps = sum(n for _, n in calls)
+        clamps[:], option.disableflags = joint_ranges, flags
+    physics_steps = sum(n for *_, n in calls)
     # the replay must be the kick: the recorded run's final pose (the plant's own mj_forward
     # between the calls may move MuJoCo's warm start by rounding, nothing more)
     drift = float(np.abs(data.qpos - expected).max())
