@@ -624,7 +624,7 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                             f"{quantum!r} s); step from there, or restore an FMU state")
         ticks = round(step_size / quantum)
         if ticks < 1 or abs(step_size / quantum - ticks) > 1e-6:
-            raise StepError(f"{who}: communication step {step_size!r} s at t = {current_time} s is not a whole "
+            raise StepError(f"{who}: fmi2DoStep: communication step {step_size!r} s at t = {current_time} s is not a whole "
                             f"multiple of this FMU's time quantum {quantum!r} s")
         self._step_seen = (step_size, ticks)
         return ticks
@@ -700,10 +700,10 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         if not self._configured:
             self._configure_now()
         if not (step_size > 0 and math.isfinite(step_size)):
-            raise StepError(f"{self._who()}: communication step {step_size!r} s at t = {current_time} s "
+            raise StepError(f"{self._who()}: fmi2DoStep: communication step {step_size!r} s at t = {current_time} s "
                             "must be a positive number")
         if not self.variable_step and abs(step_size - self.step_size) > 1e-9 * self.step_size:
-            raise StepError(f"{self._who()}: takes communication steps of {self.step_size} s only, got "
+            raise StepError(f"{self._who()}: fmi2DoStep: takes communication steps of {self.step_size} s only, got "
                             f"{step_size!r} s at t = {current_time} s")
 
     def time_quantum(self) -> float:

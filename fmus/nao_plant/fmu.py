@@ -110,7 +110,7 @@ class NaoPlantSlave(ContractSlave):
         super().check_step(current_time, step_size)
         ticks = step_size / self.core.config.physics_timestep
         if abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:
-            raise StepError(f"{self._who()}: communication step {step_size!r} s at t = {current_time} s is not a "
+            raise StepError(f"{self._who()}: fmi2DoStep: communication step {step_size!r} s at t = {current_time} s is not a "
                             f"whole multiple of the physics timestep {self.core.config.physics_timestep} s")
 
     def step(self, current_time: float, step_size: float) -> None:

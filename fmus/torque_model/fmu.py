@@ -86,7 +86,7 @@ class TorqueModelSlave(ContractSlave):
             self._configure_now()
         cycle = self.core.parameters.cycle
         if not (step_size > 0 and abs(step_size - cycle) <= 1e-9 * cycle):
-            raise StepError(f"{self._who()}: takes communication steps of cycle = {cycle} s only (its "
+            raise StepError(f"{self._who()}: fmi2DoStep: takes communication steps of cycle = {cycle} s only (its "
                             f"difference quotients are per cycle), got {step_size!r} s at t = {current_time} s")
 
     def step(self, current_time: float, step_size: float) -> None:

@@ -119,3 +119,14 @@ def test_a_rolled_back_step_leaves_no_trace(name):
         undisturbed._index_real_outputs()
         assert undisturbed.output_values() == [getter() for getter in undisturbed._real_output_getters]
         assert undisturbed.outputs_in_range() and undisturbed._bad_output() is None
+
+
+@pytest.mark.parametrize("size", [0.02, 0.0015, 0.0, -0.01, math.nan, math.inf])
+def test_a_refused_step_size_names_fmi2DoStep(fmu, size):
+    """Every refusal of a communication step names the call (found by the property tests)."""
+    inst = Instance(fmu, "sizes").initialize()
+    if size == 0.02 and fmu.description.coSimulation.canHandleVariableCommunicationStepSize:
+        size = 0.0105                                 # the plant takes 0.02 s: a multiple of its timestep
+    refused(inst, lambda: inst.slave.doStep(0.0, size), "fmi2DoStep: ")
+    inst.slave.doStep(0.0, DT)
+
