@@ -23,6 +23,7 @@
  *   - in a host that has no Python runtime (one that is not Python), loads the Python the
  *     FMU was built for before pythonfmu's library, or says in one fmi2Fatal line what is
  *     missing and what to set (see `ensure_python_runtime` below);
+ *   - refuses a NULL or non-UTF-8 fmi2String in fmi2SetString (pythonfmu's fmi2Fatal);
  *   - guards the FMU state calls (see "FMU states" below): it checks serialised bytes
  *     (magic, format, this instance's GUID, length, CRC-32) before Python sees them, and
  *     hands out only its own wrappers of pythonfmu's states, so that a pointer it did not
@@ -880,8 +881,53 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     FORWARD(SetBoolean(shim->component, vr, nvr, value));
 }
+/* Length of the UTF-8 sequence at p (1-4), or 0 if it is not one Python's strict decoder takes
+ * (overlong forms, surrogates and code points past U+10FFFF are not). */
+static int utf8_sequence(const unsigned char *p) {
+    if (p[0] < 0x80) return 1;
+    if (p[0] >= 0xC2 && p[0] <= 0xDF) return (p[1] & 0xC0) == 0x80 ? 2 : 0;
+    if (p[0] >= 0xE0 && p[0] <= 0xEF) {
+        unsigned char low = p[0] == 0xE0 ? 0xA0 : 0x80, high = p[0] == 0xED ? 0x9F : 0xBF;
+        return p[1] >= low && p[1] <= high && (p[2] & 0xC0) == 0x80 ? 3 : 0;
+    }
+    if (p[0] >= 0xF0 && p[0] <= 0xF4) {
+        unsigned char low = p[0] == 0xF0 ? 0x90 : 0x80, high = p[0] == 0xF4 ? 0x8F : 0xBF;
+        return p[1] >= low && p[1] <= high && (p[2] & 0xC0) == 0x80 && (p[3] & 0xC0) == 0x80 ? 4 : 0;
+    }
+    return 0;
+}
+
+/* The byte offset of the first byte of `text` that is not UTF-8, or -1 if it all is. */
+static long not_utf8_at(const char *text) {
+    const unsigned char *p = (const unsigned char *)text;
+    for (const unsigned char *at = p; *at;) {
+        int n = utf8_sequence(at);
+        if (!n) return (long)(at - p);
+        at += n;
+    }
+    return -1;
+}
+
+/* pythonfmu makes a Python str of every value and answers fmi2Fatal (the instance is lost) for a
+ * NULL pointer or bytes that are not UTF-8: refused here, naming the value reference. */
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    FORWARD(SetString(shim->component, vr, nvr, value));
+    Shim *shim = SHIM(c);
+    if (!shim) return fmi2Error;
+    if (shim->dead) return refuse_dead(shim);
+    for (size_t i = 0; i < nvr && vr && value; i++) {
+        long at = value[i] ? not_utf8_at(value[i]) : -1;
+        if (!value[i]) {
+            shim_log(shim, fmi2Error, "fmi2SetString: the value of valueReference %u is NULL, not a string", vr[i]);
+            return fmi2Error;
+        }
+        if (at >= 0) {
+            shim_log(shim, fmi2Error, "fmi2SetString: the value of valueReference %u is not UTF-8 text (byte %ld "
+                     "is 0x%02x)", vr[i], at, (unsigned char)value[i][at]);
+            return fmi2Error;
+        }
+    }
+    shim->error_marked = 0;
+    return finish(shim, inner.SetString(shim->component, vr, nvr, value));
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {

@@ -4,6 +4,7 @@ FMI 2.0 co-simulation call order with the FMU's own time, and value references n
 import math
 
 import pytest
+from fmpy.fmi2 import fmi2String, fmi2ValueReference
 
 from tests.fmi_harness import FMI2_ERROR, Instance, LoadedFmu
 
@@ -23,6 +24,10 @@ def refused(inst, call, *phrases):
     assert text.startswith(f"{inst.fmu.description.coSimulation.modelIdentifier} '{inst.name}': ")
     for phrase in phrases:
         assert phrase in text
+
+
+def identifier(fmu):
+    return fmu.description.coSimulation.modelIdentifier
 
 
 def first_output(fmu):
@@ -130,3 +135,23 @@ def test_a_refused_step_size_names_fmi2DoStep(fmu, size):
     refused(inst, lambda: inst.slave.doStep(0.0, size), "fmi2DoStep: ")
     inst.slave.doStep(0.0, DT)
 
+
+@pytest.mark.parametrize("value, phrase", [
+    (b"\xff\xfeA", "is not UTF-8 text (byte 0 is 0xff)"),
+    (b"ok\xc3", "is not UTF-8 text (byte 2 is 0xc3)"),
+    (b"\xed\xa0\x80", "is not UTF-8 text (byte 0 is 0xed)"),        # a surrogate: Python refuses it too
+    (None, "is NULL, not a string"),
+])
+def test_a_string_that_is_not_utf8_or_null_is_refused_not_fatal(fmu, value, phrase):
+    """pythonfmu answered fmi2Fatal (the instance lost) for these; the shim refuses them with
+    fmi2Error naming the value reference (found by the property tests)."""
+    strings = [v for v in fmu.description.modelVariables if v.type == "String"]
+    vr = strings[0].valueReference if strings else 4294967295
+    inst = Instance(fmu, "strings")
+    s = inst.slave
+    values = (fmi2String * 1)(value)
+    assert inst.status_of(lambda: s.fmi2SetString(s.component, (fmi2ValueReference * 1)(vr), 1, values)) == FMI2_ERROR
+    text = inst.last().text
+    assert text == f"{identifier(fmu)} 'strings': fmi2SetString: the value of valueReference {vr} {phrase}"
+    inst.initialize()
+    inst.slave.doStep(0.0, DT)
