@@ -35,6 +35,7 @@ from ..nao_description import signal_ranges as ranges
 from ..nao_description.poses import KEYFRAMES
 
 STEP = 0.01                                  # s, communication step of the core protocol
+MAX_STEP_TICKS = 2**31 - 1                   # physics timesteps of one step: mj_step counts them in a C int
 ENCODER_RESOLUTION = math.radians(0.1)       # thesis 2.1.1: 0.1 deg
 ACC_RANGE = 2.0 * A.G                        # thesis 2.1.1: accelerometer up to 2 g
 GYRO_RANGE = math.radians(500.0)             # thesis 2.1.1: gyroscopes up to 500 deg/s
@@ -371,6 +372,9 @@ class NaoPlant:
             raise ValueError(f"nao_plant: duration {duration!r} s is not a whole multiple of the "
                              f"physics timestep {self.config.physics_timestep} s")
         ticks = round(ticks)
+        if ticks > MAX_STEP_TICKS:
+            raise ValueError(f"nao_plant: duration {duration!r} s is more than {MAX_STEP_TICKS} physics "
+                             f"timesteps of {self.config.physics_timestep} s")
         self._push[:] = push                              # held over the step (zero-order hold)
         self._physics(q_ref, ticks)
         self._ticks += ticks

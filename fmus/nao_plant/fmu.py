@@ -13,8 +13,8 @@ from ..fmu_runtime.errors import FmuError, ParameterError, StepError
 from ..fmu_runtime.slave import ContractSlave
 from ..fmu_runtime.state_fields import StateReader
 from ..nao_description import robot
-from .core import (INPUT_NAMES, OUTPUT_NAMES, PUSH_FORCE_LIMIT, STEP, NaoPlant, PhysicsError, PlantConfig,
-                   PlantParameterError, scene_ball_position)
+from .core import (INPUT_NAMES, MAX_STEP_TICKS, OUTPUT_NAMES, PUSH_FORCE_LIMIT, STEP, NaoPlant, PhysicsError,
+                   PlantConfig, PlantParameterError, scene_ball_position)
 # imported here, not when first needed: the package's path may be gone by then (_description_dir)
 from .rendering import VideoRecorder
 from .variables import OUTPUTS, PARAMETERS, PUSH_INPUTS
@@ -112,6 +112,9 @@ class NaoPlantSlave(ContractSlave):
         if abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:
             raise StepError(f"{self._who()}: fmi2DoStep: communication step {step_size!r} s at t = {current_time} s is not a "
                             f"whole multiple of the physics timestep {self.core.config.physics_timestep} s")
+        if round(ticks) > MAX_STEP_TICKS:
+            raise StepError(f"{self._who()}: fmi2DoStep: communication step {step_size!r} s at t = {current_time} s is "
+                            f"more than {MAX_STEP_TICKS} physics timesteps of {self.core.config.physics_timestep} s")
 
     def step(self, current_time: float, step_size: float) -> None:
         was_fallen = self.core.fallen

@@ -12,7 +12,7 @@ from scipy.spatial import ConvexHull
 from fmus.nao_description import aldebaran as A
 from fmus.nao_description import robot
 from fmus.nao_description.state_conversion import StateConverter
-from fmus.nao_plant.core import (INPUT_NAMES, OUTPUT_NAMES, NaoPlant, PhysicsError, PlantConfig,
+from fmus.nao_plant.core import (MAX_STEP_TICKS, INPUT_NAMES, OUTPUT_NAMES, NaoPlant, PhysicsError, PlantConfig,
                                  scene_ball_position)
 from tests.nao_plant.motions import STAND, SingleSupport, stand_vector, vector
 
@@ -194,6 +194,21 @@ def test_time_is_counted_in_ticks():
     assert plant.time == 1.02
     with pytest.raises(ValueError, match=r"duration 0.0015 s is not a whole multiple of the physics timestep"):
         plant.step_vector(stand_vector(), 0.0015)
+
+
+def test_a_step_of_more_physics_timesteps_than_mujoco_takes_is_refused():
+    """mj_step counts its steps in a C int: a longer step raised a TypeError from inside MuJoCo
+    (found by the property tests, a step of 1e300 s)."""
+    plant = NaoPlant(PlantConfig(settle_time=0.0))
+    assert MAX_STEP_TICKS == 2**31 - 1
+    with pytest.raises(ValueError, match=r"^nao_plant: duration 1e\+300 s is more than 2147483647 physics "
+                                         r"timesteps of 0.001 s$"):
+        plant.step_vector(stand_vector(), 1e300)
+    with pytest.raises(ValueError, match=r"duration 10000000.0 s is more than 2147483647 physics timesteps"):
+        plant.step_vector(stand_vector(), 1e7)
+    assert plant.time == 0.0
+    plant.step_vector(stand_vector(), 0.02)
+    assert plant.time == 0.02
 
 
 # -- servos -----------------------------------------------------------------------------------

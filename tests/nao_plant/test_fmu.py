@@ -200,6 +200,19 @@ def test_step_sizes_multiples_of_the_physics_step_only(plant_fmu):
             in plant.inst.last().text)
 
 
+def test_a_step_longer_than_mujoco_counts_is_refused_naming_fmi2DoStep(plant_fmu):
+    """A step of 1e300 s is a whole multiple of the physics timestep, but more timesteps than
+    mj_step takes (a C int): it ended in an internal error with a traceback (property tests)."""
+    plant = Plant(plant_fmu, "long")
+    assert plant.inst.status_of(lambda: plant.slave.doStep(0.0, 1e300)) == FMI2_ERROR
+    assert plant.inst.last().text == ("nao_plant 'long': fmi2DoStep: communication step 1e+300 s at t = 0.0 s is "
+                                      "more than 2147483647 physics timesteps of 0.001 s")
+    plant.step(stand_vector())
+    core = NaoPlant()
+    core.step_vector(stand_vector())
+    assert plant.outputs() == core.outputs()
+
+
 @pytest.mark.parametrize("values, message", [
     ({"physics.timestep": 0.003}, "parameter physics.timestep = 0.003 must divide the 0.01 s communication step"),
     ({"sensor.fsr_dropout_rate": 2.0, "sensor.fsr_dropout_duration": 0.0},
