@@ -31,11 +31,13 @@ class BalanceResult:
 
 def shift_com_over_support(stance: StanceIK, torso_start: np.ndarray, swing_foot: np.ndarray,
                            upper_body: Mapping[str, float], target_xy=(0.0, 0.0), tolerance: float = 1e-3,
-                           max_iterations: int = 10, hip_yaw_pitch: float = 0.0) -> BalanceResult:
-    """The torso position (x, y shifted, z kept) that puts the CoM within `tolerance` of target_xy."""
+                           max_iterations: int = 10, hip_yaw_pitch: float = 0.0,
+                           label: str = "balance shift") -> BalanceResult:
+    """The torso position (x, y shifted, z kept) that puts the CoM within `tolerance` of target_xy;
+    `label` starts the message of a pose the legs cannot reach."""
     target = np.asarray(target_xy, dtype=float)
     torso = np.array(torso_start, dtype=float)
-    joints = stance.solve(torso, swing_foot, upper_body, hip_yaw_pitch, label="balance shift, start")
+    joints = stance.solve(torso, swing_foot, upper_body, hip_yaw_pitch, label=f"{label}, start")
     com = stance.kin.com_in_foot(joints, "L")
     errors = [float(np.linalg.norm(com[:2] - target))]
     iterations = 0
@@ -47,7 +49,7 @@ def shift_com_over_support(stance: StanceIK, torso_start: np.ndarray, swing_foot
         torso[:2] -= com[:2] - target
         iterations += 1
         joints = stance.solve(torso, swing_foot, upper_body, hip_yaw_pitch, guess=joints,
-                              label=f"balance shift, iteration {iterations}")
+                              label=f"{label}, iteration {iterations}")
         com = stance.kin.com_in_foot(joints, "L")
         errors.append(float(np.linalg.norm(com[:2] - target)))
     return BalanceResult(torso, joints, com, iterations, tuple(errors))

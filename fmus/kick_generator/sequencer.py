@@ -133,7 +133,8 @@ def plan_kick(parameters: KickParameters, stance: StanceIK) -> MotionPlan:
     balanced_upper = dict(ready_upper, LShoulderPitch=p.support_arm_pitch, RShoulderRoll=p.kick_arm_shoulder_roll,
                           RElbowYaw=p.kick_arm_elbow_yaw, RElbowRoll=p.kick_arm_elbow_roll)
     balance = shift_com_over_support(stance, torso0, foot0, balanced_upper, (p.com_target_x, p.com_target_y),
-                                     p.com_tolerance, p.com_max_iterations)
+                                     p.com_tolerance, p.com_max_iterations,
+                                     label=f"balance shift (set by {', '.join(POSE_PARAMETERS['balance shift'])})")
     balanced = KeyPose(balance.torso, foot0, balanced_upper)
     lifted = KeyPose(balance.torso, foot0 + (0.0, 0.0, p.lift_height), balanced.upper_body)
     wound_up = KeyPose(balance.torso, foot0 + (-p.windup_distance, 0.0, p.lift_height), balanced.upper_body)

@@ -164,6 +164,17 @@ def test_unreachable_kick_names_the_segment_and_its_parameters():
     assert "right ankle at" in str(error.value)
 
 
+def test_an_unreachable_balance_shift_names_the_parameters_that_place_it():
+    """It named only the joint (LHipRoll), no parameter (found by the property tests)."""
+    too_far = dataclasses.replace(KickParameters(), com_target_y=0.02)
+    with pytest.raises(ValueError) as error:
+        KickGenerator(too_far)
+    assert str(error.value).startswith(
+        "balance shift (set by com_target_x, com_target_y, kick_arm_shoulder_roll, kick_arm_elbow_yaw, "
+        "kick_arm_elbow_roll, support_arm_pitch), iteration 2: left ankle at ")
+    assert "needs LHipRoll = -0.4188 rad, outside its limits" in str(error.value)
+
+
 def test_phase_5_is_extended_until_the_speed_limited_targets_arrive():
     """A 10 ms unshift asks the hip rolls for 0.31 rad in one cycle: the limited targets need more."""
     gen = KickGenerator(dataclasses.replace(PARAMETER_SETS["simulation"], unshift_duration=0.01))
