@@ -100,8 +100,8 @@ class FrameRenderer:
 def check_size(model: mujoco.MjModel, width: int, height: int) -> None:
     buffer = model.vis.global_
     if not (16 <= width <= buffer.offwidth and 16 <= height <= buffer.offheight):
-        raise ValueError(f"nao_plant: video size {width} x {height} must be at least 16 x 16 and fit the "
-                         f"offscreen buffer {buffer.offwidth} x {buffer.offheight}")
+        raise ValueError(f"nao_plant: parameters video.width x video.height = {width} x {height} must be at "
+                         f"least 16 x 16 and fit the offscreen buffer {buffer.offwidth} x {buffer.offheight}")
 
 
 class GifFrames:
@@ -146,11 +146,12 @@ class VideoRecorder:
     def __init__(self, scene_xml: str | os.PathLike, path: str | os.PathLike, fps: float = 25.0,
                  width: int = 320, height: int = 240, camera: str = DEFAULT_CAMERA) -> None:
         if not (math.isfinite(fps) and 0.0 < fps <= 100.0):
-            raise ValueError(f"nao_plant: video fps = {fps!r} must be in (0, 100] (one frame per 10 ms at most)")
+            raise ValueError(f"nao_plant: parameter video.fps = {fps!r} must be in (0, 100] (one frame per 10 ms "
+                             "at most)")
         self.path = Path(path).absolute()
         if not self.path.parent.is_dir():
-            raise ValueError(f"nao_plant: video path {str(path)!r}: directory {str(self.path.parent)!r} "
-                             "does not exist")
+            raise ValueError(f"nao_plant: parameter video.path = {str(path)!r}: directory "
+                             f"{str(self.path.parent)!r} does not exist")
         self.fps = fps
         self.frame_count = 0
         scene = Path(scene_xml).resolve()

@@ -224,6 +224,15 @@ def test_bad_parameter_is_fmi2error_naming_it_by_its_fmi_name_with_one_prefix(pl
     assert inst.last().text == f"nao_plant 'badparam': {message}"
 
 
+def test_a_video_path_in_a_missing_folder_is_fmi2error_naming_the_parameter(plant_fmu, tmp_path):
+    """It said 'video path', not the parameter video.path (found by the property tests)."""
+    path = tmp_path / "missing" / "kick.gif"
+    inst = Instance(plant_fmu, "video_path")
+    assert inst.initialize_status(**{"video.path": str(path)}) == FMI2_ERROR
+    assert inst.last().text == (f"nao_plant 'video_path': parameter video.path = {str(path)!r}: directory "
+                                f"{str(path.parent)!r} does not exist")
+
+
 def test_every_core_parameter_error_can_be_named_by_its_fmi_parameter():
     from dataclasses import fields
 
