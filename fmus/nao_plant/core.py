@@ -37,6 +37,8 @@ from ..nao_description.poses import KEYFRAMES
 STEP = 0.01                                  # s, communication step of the core protocol
 MAX_STEP_TICKS = 2**31 - 1                   # physics timesteps of one step: mj_step counts them in a C int
 ENCODER_RESOLUTION = math.radians(0.1)       # thesis 2.1.1: 0.1 deg
+# finest encoder step: the count q / resolution stays a whole number a double holds exactly (|q| < 9 rad)
+MIN_ENCODER_RESOLUTION = 1e-15
 ACC_RANGE = 2.0 * A.G                        # thesis 2.1.1: accelerometer up to 2 g
 GYRO_RANGE = math.radians(500.0)             # thesis 2.1.1: gyroscopes up to 500 deg/s
 FALLEN_TILT = math.radians(45.0)             # torso z axis further than this from vertical
@@ -155,6 +157,9 @@ class PlantConfig:
         dt = self.physics_timestep
         if abs(STEP / dt - round(STEP / dt)) > 1e-9:
             raise bad("physics_timestep", dt, f"must divide the {STEP} s communication step")
+        if 0.0 < self.encoder_resolution < MIN_ENCODER_RESOLUTION:
+            raise bad("encoder_resolution", self.encoder_resolution,
+                      f"must be 0 (no quantisation) or at least {MIN_ENCODER_RESOLUTION} rad")
         if self.fsr_dropout_rate > 0.0 and self.fsr_dropout_duration <= 0.0:
             raise bad("fsr_dropout_duration", self.fsr_dropout_duration,
                       "must be > 0 when the dropout rate is > 0")

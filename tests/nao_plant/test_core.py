@@ -429,6 +429,10 @@ def test_missing_unknown_and_bad_inputs_name_themselves():
     ("seed", -2, "seed = -2 must be an integer >= 0"),
     ("acc_offset", (0.0, math.nan, 0.0), "acc_offset = "),
     ("fsr_dropout_duration", 0.0, None),
+    # q / resolution overflowed (a NumPy warning on the host's stderr; found by the property tests)
+    ("encoder_resolution", 2.2250738585e-313,
+     "encoder_resolution = 2.2250738585e-313 must be 0 (no quantisation) or at least 1e-15 rad"),
+    ("encoder_resolution", 9e-16, "encoder_resolution = 9e-16 must be 0 (no quantisation) or at least 1e-15 rad"),
 ])
 def test_bad_parameters_name_themselves(field, value, message):
     kwargs = {field: value}

@@ -217,6 +217,8 @@ def test_a_step_longer_than_mujoco_counts_is_refused_naming_fmi2DoStep(plant_fmu
     ({"physics.timestep": 0.003}, "parameter physics.timestep = 0.003 must divide the 0.01 s communication step"),
     ({"sensor.fsr_dropout_rate": 2.0, "sensor.fsr_dropout_duration": 0.0},
      "parameter sensor.fsr_dropout_duration = 0.0 must be > 0 when the dropout rate is > 0"),
+    ({"sensor.encoder_resolution": 2.2250738585e-313},
+     "parameter sensor.encoder_resolution = 2.2250738585e-313 must be 0 (no quantisation) or at least 1e-15 rad"),
 ])
 def test_bad_parameter_is_fmi2error_naming_it_by_its_fmi_name_with_one_prefix(plant_fmu, values, message):
     inst = Instance(plant_fmu, "badparam")
