@@ -56,6 +56,8 @@ PROFILES = {
     "kick_generator": Profile(),
     "pid_antiwindup": Profile(cheap_other="arm_passthrough"),
     "arm_passthrough": Profile(),
+    "push_source": Profile(),
+    "balance_controller": Profile(),
 }
 CHILD_TIMEOUT = 60.0           # s: a sequence takes one or two; more is a hang
 INT_MIN, INT_MAX = -2**31, 2**31 - 1
