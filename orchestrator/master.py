@@ -121,6 +121,10 @@ class Master:
                         lambda p=port: p.write_inputs_from(self.outputs, ready))
             self._guard(name, "reading the initial outputs", t0, port.read_outputs)
             ready.add(name)
+        self._settle(t0)
+
+    def _settle(self, t0) -> None:
+        """Whole sweeps until the outputs settle (one when nothing feeds through)."""
         for _ in range(len(self.ports) + 1):
             before = [a.copy() for a in self.outputs.arrays.values()]
             for port in self.ports:

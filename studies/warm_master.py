@@ -151,22 +151,6 @@ class WarmMaster(Master):
                 values.append((link.target.name, value))
         return tuple(values)
 
-    def _settle(self, t0: Fraction) -> None:
-        """Whole sweeps until the outputs settle (Master's initial exchange after its dependency pass)."""
-        import numpy as np
-
-        from orchestrator.errors import UserError
-
-        for _ in range(len(self.ports) + 1):
-            before = [a.copy() for a in self.outputs.arrays.values()]
-            for port in self.ports:
-                self._guard(port.name, "setting the initial inputs", t0, port.write_inputs)
-                self._guard(port.name, "reading the initial outputs", t0, port.read_outputs)
-            if all(np.array_equal(a, b) for a, b in zip(before, self.outputs.arrays.values())):
-                return
-        raise UserError(f"{self.resolved.system.ssd_path}: the initial outputs do not settle after "
-                        f"{len(self.ports) + 1} exchanges (an algebraic loop through direct feed-through?)")
-
     # --- the default stop time: the kick generator stepped alone, from a saved state -------------------
     def kick_stop_time(self) -> Fraction | None:
         """As `naokick run`'s default (kick_timing.span_of_system), with this master's own kick generator:
