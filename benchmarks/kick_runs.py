@@ -144,11 +144,21 @@ def _result(row, load, init, stepping, steps, end_time, checked):
             "end_time": end_time, "checked": checked}
 
 
+def _plant_core(resolved, commands, timeline):
+    """The plant's core as the direct loop builds it, its inputs the reference run's first commands."""
+    from fmus.nao_plant.core import INPUT_NAMES
+    from orchestrator.direct_loop import DirectComponent
+
+    plant = DirectComponent("nao_plant", resolved, "fmus")
+    plant.inputs.update(zip(INPUT_NAMES, commands[0].tolist()))
+    plant.build_core({v.name: v.type for v in resolved.models["nao_plant"].variables.values()},
+                     float(timeline.start))
+    return plant.core
+
+
 # --- rows -------------------------------------------------------------------------------------------
 def run_plant_core(ssp: Path, reference: Path, stop: Fraction | None = None) -> dict:
     from fmus.fmu_build.builder import slave_class
-    from fmus.nao_plant.core import INPUT_NAMES
-    from orchestrator.direct_loop import DirectComponent
     from orchestrator.simulation import loaded
 
     started = time.perf_counter()
@@ -158,11 +168,7 @@ def run_plant_core(ssp: Path, reference: Path, stop: Fraction | None = None) -> 
         commands = plant_commands(resolved, reference)
         loading = time.perf_counter() - started
         begin = time.perf_counter()
-        plant = DirectComponent("nao_plant", resolved, "fmus")
-        plant.inputs.update(zip(INPUT_NAMES, commands[0].tolist()))
-        plant.build_core({v.name: v.type for v in resolved.models["nao_plant"].variables.values()},
-                         float(timeline.start))
-        core = plant.core
+        core = _plant_core(resolved, commands, timeline)
         initialised = time.perf_counter()
         step, h = core.step_vector, float(timeline.step)
         for k in range(timeline.steps):
@@ -179,8 +185,6 @@ def run_physics(ssp: Path, reference: Path, stop: Fraction | None = None) -> dic
     import numpy as np
 
     from fmus.fmu_build.builder import slave_class
-    from fmus.nao_plant.core import INPUT_NAMES
-    from orchestrator.direct_loop import DirectComponent
     from orchestrator.simulation import loaded
 
     started = time.perf_counter()
@@ -190,12 +194,8 @@ def run_physics(ssp: Path, reference: Path, stop: Fraction | None = None) -> dic
         commands = plant_commands(resolved, reference)
         loading = time.perf_counter() - started
         begin = time.perf_counter()
-        plant = DirectComponent("nao_plant", resolved, "fmus")
-        plant.inputs.update(zip(INPUT_NAMES, commands[0].tolist()))
-        plant.build_core({v.name: v.type for v in resolved.models["nao_plant"].variables.values()},
-                         float(timeline.start))
+        core = _plant_core(resolved, commands, timeline)
         initialised = time.perf_counter()
-        core = plant.core
         model, data = core.model, core.data
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         start_state = np.empty(mujoco.mj_stateSize(model, spec))
