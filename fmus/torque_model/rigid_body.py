@@ -39,7 +39,7 @@ from ..fmu_runtime.state_fields import StateReader, copied
 from ..nao_description import aldebaran
 from .filters import ButterworthLowPass, ConstantAccelerationTracker
 from .kinematics import SUPPORT_LEG, NaoKinematics
-from .support_polygon import clamp_to_polygon, convex_hull, inside_polygon
+from .support_polygon import convex_hull, inside_polygon, nearest_on_boundary
 
 BASE_MOTIONS = ("complementary", "imu", "kinematic")
 MIN_NORMAL_FORCE = 1.0          # N; below it the floor carries (next to) nothing
@@ -47,33 +47,11 @@ IMU_FRAME = "imu"
 
 
 # three-vectors and 3x3 matrices as Python floats and lists (the per-step arithmetic of a few
-# products each, where numpy's call overhead would dominate)
-def cross(a, b) -> list[float]:
-    """a x b of two 3-vectors, as np.cross computes it."""
-    a0, a1, a2 = a
-    b0, b1, b2 = b
-    return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
-
-
+# products each, where numpy's call overhead would dominate): written out where they are used
 def _rotate(rotation, x) -> list[float]:
     """rotation @ x (rotation: three rows)."""
     x0, x1, x2 = x
     return [r0 * x0 + r1 * x1 + r2 * x2 for r0, r1, r2 in rotation]
-
-
-def _rotate_back(rotation, x) -> list[float]:
-    """rotation.T @ x."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
-    x0, x1, x2 = x
-    return [r00 * x0 + r10 * x1 + r20 * x2, r01 * x0 + r11 * x1 + r21 * x2, r02 * x0 + r12 * x1 + r22 * x2]
-
-
-def _add(a, b) -> list[float]:
-    return [x + y for x, y in zip(a, b)]
-
-
-def _subtract(a, b) -> list[float]:
-    return [x - y for x, y in zip(a, b)]
 
 
 # Near a singular pose the foot constraint's correction of the tracked accelerations grows as
@@ -146,6 +124,8 @@ class RigidBodyZmp:
         self.left_contacts = contact_points("L")
         self.right_contacts = contact_points("R")
         self._right_contact_list = [tuple(c) for c in self.right_contacts.tolist()]
+        self._left_sole_points = [tuple(c) for c in self.left_contacts[:, :2].tolist()]
+        self._right_foot = kinematics.frame_id["RFoot"]
         self.unclamped = (0.0, 0.0)
         self.left_polygon = convex_hull(self.left_contacts[:, :2])
         self._left_vertices = [tuple(v) for v in self.left_polygon.tolist()]
@@ -174,9 +154,8 @@ class RigidBodyZmp:
         a = np.empty(model.nv)
         a[6:] = accelerations
         gyro = _rotate(self._imu_rotation, gyro)                           # base axes
-        previous = self.previous_gyro if self.previous_gyro is not None else gyro
-        dt = self.dt
-        angular_acceleration = tuple((now - before) / dt for now, before in zip(gyro, previous))  # backward difference
+        (w0, w1, w2), dt = (gyro if self.previous_gyro is None else self.previous_gyro), self.dt
+        angular_acceleration = ((gyro[0] - w0) / dt, (gyro[1] - w1) / dt, (gyro[2] - w2) / dt)   # backward difference
         self.previous_gyro = gyro
         rotation = world_M_base.rotation.tolist()                           # world <- base
         if self.base_motion == "kinematic":
@@ -194,12 +173,17 @@ class RigidBodyZmp:
             a[leg] = support_leg_accelerations(foot[:, leg], -(drift + foot @ a), measured_leg)
             a[self.followers] = a[self.leaders]
 
-        tau = pin.rnea(model, data, q, v, a).tolist()
-        force = _rotate(rotation, tau[:3])
-        moment = _add(_rotate(rotation, tau[3:6]), cross(world_M_base.translation.tolist(), force))
-        if force[2] > MIN_NORMAL_FORCE:
-            # moment about the world origin, the floor point under the ankle (ankle frame x, y)
-            zmp = (-moment[1] / force[2], moment[0] / force[2])
+        f0, f1, f2, n0, n1, n2 = pin.rnea(model, data, q, v, a)[:6].tolist()      # the base wrench, base axes
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
+        fz = r20 * f0 + r21 * f1 + r22 * f2                                 # world axes from here on
+        if fz > MIN_NORMAL_FORCE:
+            # the moment about the world origin, the floor point under the ankle (ankle frame x, y):
+            # rotation @ n + base origin x force
+            fx, fy = r00 * f0 + r01 * f1 + r02 * f2, r10 * f0 + r11 * f1 + r12 * f2
+            ox, oy, oz = world_M_base.translation.tolist()
+            moment_x = (r00 * n0 + r01 * n1 + r02 * n2) + (oy * fz - oz * fy)
+            moment_y = (r10 * n0 + r11 * n1 + r12 * n2) + (oz * fx - ox * fz)
+            zmp = (-moment_y / fz, moment_x / fz)
         else:
             # the floor would have to pull (or carry nothing): no CoP; the CoM's projection
             zmp = tuple(kin.com()[:2].tolist())
@@ -215,26 +199,47 @@ class RigidBodyZmp:
         self._place_right_sole()
         if inside_polygon(zmp, self._left_vertices):
             return np.array(zmp)
-        return clamp_to_polygon(np.array(zmp), self.polygon)
+        vertices = self._left_vertices if self._right_sole is None else self.polygon.tolist()
+        if inside_polygon(zmp, vertices):
+            return np.array(zmp)
+        return np.array(nearest_on_boundary(zmp, vertices))
 
     def _complementary(self, kinematic, imu, rotation):
         """Sagittal (world x, z): kinematic below the crossover + IMU above; lateral (world y):
         IMU alone, because the foot rolls on the edges of its narrow sole, where the
-        flat-foot constraint is wrong. `rotation`: world <- base."""
-        low_kinematic = self.low_pass_kinematic.channels(kinematic)
-        low_imu = self.low_pass_imu.channels(imu)
-        blended = _rotate(rotation, [k + i - li for k, i, li in zip(low_kinematic, imu, low_imu)])
-        blended[1] = _rotate(rotation, imu)[1]
-        return _rotate_back(rotation, blended)
+        flat-foot constraint is wrong. `rotation`: world <- base. Blended in world axes, returned
+        in base axes; the products written out in Python floats."""
+        k0, k1, k2 = self.low_pass_kinematic.channels(kinematic)
+        l0, l1, l2 = self.low_pass_imu.channels(imu)
+        i0, i1, i2 = imu
+        m0, m1, m2 = k0 + i0 - l0, k1 + i1 - l1, k2 + i2 - l2      # low-passed kinematic + high-passed IMU
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
+        b0 = r00 * m0 + r01 * m1 + r02 * m2
+        b1 = r10 * i0 + r11 * i1 + r12 * i2           # world y: the IMU's alone
+        b2 = r20 * m0 + r21 * m1 + r22 * m2
+        return [r00 * b0 + r10 * b1 + r20 * b2, r01 * b0 + r11 * b1 + r21 * b2, r02 * b0 + r12 * b1 + r22 * b2]
 
     def _imu_base_linear(self, acc, v, angular_acceleration, rotation):
         """Pinocchio's base linear acceleration (d/dt of the base-frame velocity) from the
-        accelerometer's specific force f = R^T (a_imu - g); `rotation`: world <- base; `v`: the base twist."""
-        r = self._imu_offset
-        linear, omega = v[:3], v[3:6]
-        imu_point = _add(_rotate(self._imu_rotation, acc), _rotate_back(rotation, self._gravity))
-        base_origin = _subtract(_subtract(imu_point, cross(angular_acceleration, r)), cross(omega, cross(omega, r)))
-        return _subtract(base_origin, cross(omega, linear))
+        accelerometer's specific force f = R^T (a_imu - g); `rotation`: world <- base; `v`: the base
+        twist. The base origin's acceleration is the IMU point's minus alpha x r and w x (w x r);
+        Pinocchio's spatial acceleration then takes off w x v. Python floats throughout."""
+        (q00, q01, q02), (q10, q11, q12), (q20, q21, q22) = self._imu_rotation     # base <- IMU
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
+        a0, a1, a2 = acc
+        g0, g1, g2 = self._gravity
+        rx, ry, rz = self._imu_offset
+        l0, l1, l2, w0, w1, w2 = v
+        e0, e1, e2 = angular_acceleration
+        # the IMU point's acceleration in base axes: the specific force plus gravity
+        p0 = (q00 * a0 + q01 * a1 + q02 * a2) + (r00 * g0 + r10 * g1 + r20 * g2)
+        p1 = (q10 * a0 + q11 * a1 + q12 * a2) + (r01 * g0 + r11 * g1 + r21 * g2)
+        p2 = (q20 * a0 + q21 * a1 + q22 * a2) + (r02 * g0 + r12 * g1 + r22 * g2)
+        c0, c1, c2 = e1 * rz - e2 * ry, e2 * rx - e0 * rz, e0 * ry - e1 * rx            # alpha x r
+        u0, u1, u2 = w1 * rz - w2 * ry, w2 * rx - w0 * rz, w0 * ry - w1 * rx            # w x r
+        d0, d1, d2 = w1 * u2 - w2 * u1, w2 * u0 - w0 * u2, w0 * u1 - w1 * u0            # w x (w x r)
+        s0, s1, s2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0            # w x v
+        return [p0 - c0 - d0 - s0, p1 - c1 - d1 - s1, p2 - c2 - d2 - s2]
 
     def support_polygon(self) -> np.ndarray:
         """Hull of the left sole's contact points and, when on the floor, the right sole's
@@ -245,10 +250,11 @@ class RigidBodyZmp:
     def _place_right_sole(self) -> None:
         """The right sole's contact points at the current placement: the polygon's points. Only their
         heights are computed here; the points themselves when the polygon is asked for."""
-        right = self.kinematics.frame("RFoot")
-        (r20, r21, r22), z = right.rotation[2].tolist(), right.translation[2]
+        right = self.kinematics.data.oMf[self._right_foot]
+        rotation, translation = right.rotation.tolist(), right.translation.tolist()
+        (r20, r21, r22), z = rotation[2], translation[2]
         if min(r20 * x + r21 * y + r22 * h for x, y, h in self._right_contact_list) + z < self.contact_height:
-            self._polygon, self._right_sole = None, pin.SE3(right)           # the hull when asked for
+            self._polygon, self._right_sole = None, (rotation, translation)    # the hull when asked for
         else:
             self._polygon, self._right_sole = self.left_polygon, None        # the left sole alone: always the same
 
@@ -256,9 +262,10 @@ class RigidBodyZmp:
     def polygon(self) -> np.ndarray:
         """The last support polygon (counter-clockwise vertices)."""
         if self._polygon is None:
-            right = self._right_sole
-            points = (right.rotation @ self.right_contacts.T).T + right.translation
-            self._polygon = convex_hull(np.vstack((self.left_contacts[:, :2], points[:, :2])))
+            ((r00, r01, r02), (r10, r11, r12), _), (tx, ty, _) = self._right_sole
+            right = [(r00 * x + r01 * y + r02 * h + tx, r10 * x + r11 * y + r12 * h + ty)
+                     for x, y, h in self._right_contact_list]
+            self._polygon = convex_hull(self._left_sole_points + right)
         return self._polygon
 
     @polygon.setter

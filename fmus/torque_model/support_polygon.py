@@ -6,6 +6,8 @@ outside it is fictitious (FZMP, thesis 3.2.1) and means the foot is tipping.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -13,9 +15,12 @@ def _cross(o, a, b) -> float:
     return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise hull vertices of 2-D points (Andrew's monotone chain)."""
-    pts = sorted({(x, y) for x, y, *_ in np.asarray(points, dtype=float).tolist()})
+def convex_hull(points) -> np.ndarray:
+    """Counter-clockwise hull vertices of 2-D points (an array, or a list of (x, y) floats;
+    Andrew's monotone chain)."""
+    if isinstance(points, np.ndarray):
+        points = np.asarray(points, dtype=float).tolist()
+    pts = sorted({(x, y) for x, y, *_ in points})
     if len(pts) < 3:
         return np.array(pts)
     lower: list = []
@@ -34,28 +39,44 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 def inside_polygon(point, vertices) -> bool:
     """`point` (x, y) lies inside or on the counter-clockwise convex polygon of >= 3 `vertices`
     (sequences of floats: Python floats, the same arithmetic as numpy's, much cheaper)."""
-    n = len(vertices)
-    return all(_cross(vertices[i], vertices[(i + 1) % n], point) >= 0 for i in range(n))
+    px, py = point
+    ox, oy = vertices[-1]
+    for ax, ay in vertices:           # each edge (o -> a): the point on its left or on it
+        if not (ax - ox) * (py - oy) - (ay - oy) * (px - ox) >= 0:     # NaN: outside
+            return False
+        ox, oy = ax, ay
+    return True
 
 
 def clamp_to_polygon(point: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """`point` if it lies inside the counter-clockwise convex `polygon`, else the nearest
     point of its boundary."""
-    point = np.asarray(point, dtype=float)
     n = len(polygon)
     if n == 0:
         raise ValueError("support polygon has no vertices")
     if n == 1:
         return polygon[0].copy()
-    if n >= 3 and inside_polygon(point.tolist(), polygon.tolist()):
-        return point.copy()
-    best, best_distance = None, np.inf
+    point = np.asarray(point, dtype=float).tolist()
+    vertices = polygon.tolist()
+    if n >= 3 and inside_polygon(point, vertices):
+        return np.array(point)
+    return np.array(nearest_on_boundary(point, vertices))
+
+
+def nearest_on_boundary(point, vertices) -> list[float]:
+    """The point nearest to `point` on the closed polygon through `vertices` (two vertices: the
+    segment between them), in Python floats: a few products per edge, where numpy's per-call
+    overhead would cost ten times over."""
+    px, py = point
+    n = len(vertices)
+    best, best_distance = None, math.inf
     for i in range(n if n >= 3 else 1):
-        a, b = polygon[i], polygon[(i + 1) % n]
-        edge = b - a
-        t = np.clip((point - a) @ edge / (edge @ edge), 0.0, 1.0)
-        candidate = a + t * edge
-        distance = float(np.sum((point - candidate) ** 2))
+        (ax, ay), (bx, by) = vertices[i], vertices[(i + 1) % n]
+        ex, ey = bx - ax, by - ay
+        t = min(max(((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+        cx, cy = ax + t * ex, ay + t * ey
+        dx, dy = px - cx, py - cy
+        distance = dx * dx + dy * dy
         if distance < best_distance:
-            best, best_distance = candidate, distance
+            best, best_distance = [cx, cy], distance
     return best

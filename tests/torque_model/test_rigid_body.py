@@ -127,9 +127,36 @@ def test_a_motion_the_floor_would_have_to_pull_gives_the_com_projection(mujoco_n
     np.testing.assert_allclose(zmp, mujoco_nao.com()[:2], atol=1e-12)
 
 
-def test_the_fast_cross_product_is_numpys_bit_for_bit():
-    from fmus.torque_model.rigid_body import cross
+def _rotation(rng) -> np.ndarray:
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.diag(r))          # a proper orthonormal basis (det +-1 does not matter here)
 
-    rng = np.random.default_rng(7)
-    for a, b in rng.normal(size=(500, 2, 3)) * 10.0 ** rng.integers(-6, 6, size=(500, 2, 1)):
-        assert np.array_equal(cross(a, b), np.cross(a, b))
+
+def test_the_written_out_imu_base_acceleration_is_the_vector_formula():
+    # base origin acceleration = R_imu acc + R^T g - alpha x r - w x (w x r), minus w x v (Pinocchio's
+    # spatial acceleration), in numpy: an independent writing of the same formula
+    _, rigid = estimator(base_motion="imu")
+    rng = np.random.default_rng(3)
+    r_imu, r = np.array(rigid._imu_rotation), np.array(rigid._imu_offset)
+    for _ in range(200):
+        rotation, acc, alpha, v = _rotation(rng), rng.normal(size=3) * 10, rng.normal(size=3) * 5, rng.normal(size=6)
+        linear, omega = v[:3], v[3:]
+        expected = (r_imu @ acc + rotation.T @ rigid.gravity - np.cross(alpha, r)
+                    - np.cross(omega, np.cross(omega, r)) - np.cross(omega, linear))
+        got = rigid._imu_base_linear(acc.tolist(), v.tolist(), alpha.tolist(), rotation.tolist())
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+
+
+def test_the_complementary_blend_keeps_the_imu_laterally_and_blends_sagittally():
+    # world x, z: low-passed kinematic + (IMU - low-passed IMU); world y: the IMU's alone
+    _, rigid = estimator()
+    twin = estimator()[1]
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        rotation, kinematic, imu = _rotation(rng), rng.normal(size=3), rng.normal(size=3)
+        low_kinematic = np.array(twin.low_pass_kinematic(kinematic))
+        low_imu = np.array(twin.low_pass_imu(imu))
+        blended = rotation @ (low_kinematic + imu - low_imu)
+        blended[1] = (rotation @ imu)[1]
+        got = rigid._complementary(kinematic.tolist(), imu.tolist(), rotation.tolist())
+        np.testing.assert_allclose(got, rotation.T @ blended, rtol=0, atol=1e-12)
