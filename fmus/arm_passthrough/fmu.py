@@ -14,6 +14,10 @@ class ArmPassThroughSlave(ContractSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+
+        def outputs():                 # the outputs' one container: a get of several is one call
+            return self.core.outputs()
+
         self.zmp, self.enable, self.u_ff = 0.0, False, STAND_ARM
         low, high = signal_ranges.zmp_range()
         self.add_real("zmp", "input", "ZMP x in the support-ankle frame (unused; the PID's connector and range)",
@@ -25,9 +29,9 @@ class ArmPassThroughSlave(ContractSlave):
                       min=ARM_LIMITS[0], max=ARM_LIMITS[1],
                       getter=lambda: self.u_ff, setter=lambda v: setattr(self, "u_ff", v))
         self.add_real("arm_cmd", "output", "Support-arm ShoulderPitch target = u_ff of the step before", unit="rad",
-                      min=ARM_LIMITS[0], max=ARM_LIMITS[1], getter=lambda: self.core.outputs()["arm_cmd"])
+                      min=ARM_LIMITS[0], max=ARM_LIMITS[1], source=(outputs, "arm_cmd"))
         self.add_real("u", "output", "Deflection from u_ff: always 0", unit="rad",
-                      getter=lambda: self.core.outputs()["u"])
+                      source=(outputs, "u"))
 
     def build_core(self) -> ArmPassThrough:
         try:

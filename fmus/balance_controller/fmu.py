@@ -21,6 +21,10 @@ class BalanceControllerSlave(ContractSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+
+        def outputs():                 # the outputs' one container: a get of several is one call
+            return self.core.outputs()
+
         self.parameters = asdict(PARAMETER_SETS["simulation"])
         self.add_parameters(parameter_fields(), "parameters")
         kick_ready = robot.keyframe_pose("kick-ready")
@@ -57,17 +61,17 @@ class BalanceControllerSlave(ContractSlave):
             low, high = robot.JOINT_LIMITS[j]
             self.add_real(f"q_ref.{j}", "output", f"{j} target: the feed-forward plus the balance offset, within "
                           "the joint limits", unit="rad", min=low, max=high,
-                          getter=lambda n=f"q_ref.{j}": self.core.outputs()[n])
+                          source=(outputs, f"q_ref.{j}"))
         self.add_real("capture_point.x", "output", "Estimated capture point x (LIPM), support-ankle frame", unit="m",
-                      getter=lambda: self.core.outputs()["capture_point.x"])
+                      source=(outputs, "capture_point.x"))
         self.add_real("cop.x", "output", "Left-foot CoP x from its FSRs, ankle frame", unit="m",
-                      getter=lambda: self.core.outputs()["cop.x"])
+                      source=(outputs, "cop.x"))
         self.add_real("cop.y", "output", "Left-foot CoP y from its FSRs, ankle frame", unit="m",
-                      getter=lambda: self.core.outputs()["cop.y"])
+                      source=(outputs, "cop.y"))
         self.add_real("foot_tilt", "output", "The support foot's pitch in the world (IMU less encoders; 0 without "
-                      "tilt_correction)", unit="rad", getter=lambda: self.core.outputs()["foot_tilt"])
+                      "tilt_correction)", unit="rad", source=(outputs, "foot_tilt"))
         self.add_boolean("single_support", "output", "Standing on the left foot in the kick (control acts)",
-                         getter=lambda: self.core.outputs()["single_support"])
+                         source=(outputs, "single_support"))
 
     def _io(self, name: str) -> dict:
         return {"getter": lambda: self.inputs[name], "setter": lambda v: self.inputs.__setitem__(name, v)}

@@ -115,6 +115,7 @@ class _SetPlan:
     parameters: bool              # a parameter among them: the core must be rebuilt
     fixed: bool                   # a fixed parameter among them (refused after initialisation)
     store: Optional[tuple] = None  # (store, names) when every value lives in that one store: one update
+    array: Optional[tuple] = None  # (array, index) when every value is an element of that one array: one assignment
 
 
 def _bounds(kind, info: "VariableInfo") -> tuple[float, float]:
@@ -166,6 +167,15 @@ def _cell_contents(cell):
         return None
 
 
+def _source_getter(source: tuple[Callable, Any]) -> Callable[[], Any]:
+    container, key = source
+    return lambda: container()[key]
+
+
+def _each_getter(getters: tuple, convert) -> Callable[[], list]:
+    return lambda: [convert(getter()) for getter in getters]
+
+
 def _status_shim_present(resources: str | None) -> bool:
     """True inside an FMU built with the status shim (see fmus/fmu_build/builder.py)."""
     if not resources:
@@ -204,6 +214,9 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         self._get_plans: dict[tuple, tuple] = {}
         self._set_plans: dict[tuple, _SetPlan] = {}
         self._stores: dict[str, dict] = {}                         # variable name -> its store (add_real)
+        self._elements: dict[int, tuple] = {}          # vr -> (array, index) of an input kept in an array (add_real)
+        self._sources: dict[int, tuple] = {}           # vr -> (container, key) of an output read from one (source=)
+        self._containers: list[tuple] = []             # the sources' containers, each rebound once (_bound_source)
         self._init_life_cycle()
         self._real_outputs: list[tuple[str, float, float]] | None = None   # (name, low, high), see _check_outputs
 
@@ -211,31 +224,50 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
     def add_real(self, name: str, causality: str, description: str, *, unit: str | None = None,
                  start: float | None = None, min: float | None = None, max: float | None = None,
                  variability: str | None = None, getter: Callable[[], float] | None = None,
-                 setter: Callable[[float], None] | None = None, store: dict | None = None) -> None:
-        """`store`: instead of getter and setter, the value lives in store[name] (a dict the wrapper
-        keeps for good, never rebinds); an fmi2SetReal of such variables of one store updates it in
-        one call."""
+                 setter: Callable[[float], None] | None = None, store: dict | None = None,
+                 element: tuple[Any, int] | None = None, source: tuple[Callable, Any] | None = None) -> None:
+        """Instead of getter and setter:
+        - `store`: the value lives in store[name] (a dict the wrapper keeps for good, never rebinds);
+          an fmi2SetReal of such variables of one store updates it in one call;
+        - `element` = (array, index): the value lives in array[index] (a float array kept for good);
+          an fmi2SetReal of elements of one array assigns them in one call.
+        `source` = (container, key), for an output: its value is container()[key] (a Python float);
+        an fmi2GetReal of outputs of one container (the same function object for each) is one call
+        of it and one itemgetter."""
         check_unit(unit)
         variability = variability or ("fixed" if causality == "parameter" else "continuous")
         if store is not None:
             getter, setter = (lambda: store[name]), (lambda value: store.__setitem__(name, value))
             self._stores[name] = store
+        if element is not None:
+            array, index = element
+            getter, setter = (lambda: float(array[index])), (lambda value: array.__setitem__(index, value))
+        if source is not None:
+            source = self._bound_source(source)
+            getter = _source_getter(source)
         self._add(Real, name, causality, description, variability, start, getter, setter,
-                  VariableInfo(unit, min, max, start))
+                  VariableInfo(unit, min, max, start), element=element, source=source)
 
     def add_integer(self, name: str, causality: str, description: str, *, start: int | None = None,
                     min: int | None = None, max: int | None = None, variability: str | None = None,
-                    getter: Callable[[], int], setter: Callable[[int], None] | None = None) -> None:
+                    getter: Callable[[], int] | None = None, setter: Callable[[int], None] | None = None,
+                    source: tuple[Callable, Any] | None = None) -> None:
+        """`source` = (container, key) for an output, as for add_real."""
         variability = variability or ("fixed" if causality == "parameter" else "discrete")
+        source = self._bound_source(source)
+        getter = _source_getter(source) if source is not None else getter
         self._add(Integer, name, causality, description, variability, start, getter, setter,
-                  VariableInfo(None, min, max, start))
+                  VariableInfo(None, min, max, start), source=source)
 
     def add_boolean(self, name: str, causality: str, description: str, *, start: bool | None = None,
-                    variability: str | None = None, getter: Callable[[], bool],
-                    setter: Callable[[bool], None] | None = None) -> None:
+                    variability: str | None = None, getter: Callable[[], bool] | None = None,
+                    setter: Callable[[bool], None] | None = None, source: tuple[Callable, Any] | None = None) -> None:
+        """`source` = (container, key) for an output, as for add_real."""
         variability = variability or ("fixed" if causality == "parameter" else "discrete")
+        source = self._bound_source(source)
+        getter = _source_getter(source) if source is not None else getter
         self._add(Boolean, name, causality, description, variability, start, getter, setter,
-                  VariableInfo(start=start))
+                  VariableInfo(start=start), source=source)
 
     def add_string(self, name: str, causality: str, description: str, *, start: str | None = None,
                    choices: tuple[str, ...] | None = None, variability: str | None = None,
@@ -271,10 +303,33 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                 self.add_real(name, "parameter", meta["description"], unit=meta.get("unit"),
                               min=meta.get("min"), max=meta.get("max"), **common)
 
-    def _add(self, kind, name, causality, description, variability, start, getter, setter, info):
+    def _bound_source(self, source):
+        """(container, key) with the container's `self` rebound to the weak proxy (see _add); one
+        container passed for several variables stays one (their gets: one call of it). The
+        containers seen are held weakly: a strong one would hold `self` (a cycle)."""
+        if source is None:
+            return None
+        container, key = source
+        for original, bound in self._containers:
+            if original() == container:           # the same function, or a method of the same object
+                return bound, key
+        try:
+            held = weakref.WeakMethod(container) if isinstance(container, types.MethodType) else weakref.ref(container)
+        except TypeError:                         # a builtin: holds no `self`, may be held as it is
+            held = (lambda: container)
+        bound = _weakly_bound(container, self, self._proxy)
+        self._containers.append((held, bound))
+        return bound, key
+
+    def _add(self, kind, name, causality, description, variability, start, getter, setter, info,
+             element=None, source=None):
         if causality in ("input", "parameter"):
             if start is None or setter is None:
                 raise ValueError(f"{name}: inputs and parameters need a start value and a setter")
+        if getter is None:
+            raise ValueError(f"{name}: needs a getter (or a store, element or source)")
+        if source is not None and causality != "output":
+            raise ValueError(f"{name}: only an output reads from a source")
         getter = raw_getter = _weakly_bound(getter, self, self._proxy)
         setter = _weakly_bound(setter, self, self._proxy)
         if causality == "output":
@@ -286,6 +341,10 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         self.register_variable(variable, nested=False)
         vr = variable.value_reference
         self._raw_getters[vr] = raw_getter
+        if element is not None:
+            self._elements[vr] = element
+        if source is not None:
+            self._sources[vr] = source
         self._get_plans.clear()
         self._set_plans.clear()
         self._real_outputs = None
@@ -362,6 +421,9 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
             if plan.store is not None:
                 store, names = plan.store
                 store.update(zip(names, values))
+            elif plan.array is not None:
+                array, index = plan.array
+                array[index] = values
             else:
                 for setter, value in zip(plan.setters, values):
                     setter(value)
@@ -396,11 +458,25 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                 store = (next(iter(stores.values())), tuple(names))
             plan = _SetPlan(tuple(setters), tuple(low) if ranged else None, tuple(high) if ranged else None,
                             tuple(choices) if any(c is not None for c in choices) else None, parameters, fixed,
-                            store)
+                            store, self._array_target(key[1]))
             if len(self._set_plans) >= _PLAN_LIMIT:
                 self._set_plans.clear()
             self._set_plans[key] = plan
         return plan
+
+    def _array_target(self, vrs) -> Optional[tuple]:
+        """(array, index) if every reference of `vrs` is an element of one array, each once: a slice
+        where they are consecutive, else an index array. None otherwise."""
+        elements = [self._elements.get(vr) for vr in vrs]
+        if not elements or None in elements or len({id(array) for array, _ in elements}) != 1:
+            return None
+        indices = [index for _, index in elements]
+        if len(set(indices)) != len(indices):
+            return None
+        first = indices[0]
+        if indices == list(range(first, first + len(indices))):
+            return elements[0][0], slice(first, first + len(indices))
+        return elements[0][0], indices             # a fancy index: the array is the wrapper's numpy array
 
     @staticmethod
     def _accepts(plan: _SetPlan, values) -> bool:
@@ -474,10 +550,9 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         references. Before the core is built, in a phase that refuses gets, and for a list with an
         unknown reference or a variable of another type, `_get_checked` decides."""
         if self._configured and self._gets_allowed:
-            getters = self._get_plan(vrs, kind)
-            if getters is not None:
-                convert = _CONVERT[kind]
-                return [convert(getter()) for getter in getters]
+            values = self._get_plan(vrs, kind)
+            if values is not None:
+                return values()
         return self._get_checked(vrs, kind, slow)
 
     def _get_checked(self, vrs, kind, slow):
@@ -489,21 +564,31 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
             self._variable(vr, kind, entry)
         return slow(self, vrs)
 
-    def _get_plan(self, vrs, kind) -> Optional[tuple]:
+    def _get_plan(self, vrs, kind) -> Optional[Callable[[], list]]:
+        """The function that returns the values of this list of value references, converted as
+        Fmi2Slave.get_* converts them; None if a reference is unknown or of another type. Outputs
+        of one `source` container are read by one call of it and one itemgetter."""
         key = (kind, tuple(vrs))
-        getters = self._get_plans.get(key)
-        if getters is None:
+        values = self._get_plans.get(key)
+        if values is None:
             found = []
             for vr in key[1]:
                 var = self.vars.get(vr)
                 if var is None or not isinstance(var, kind):
                     return None
                 found.append(self._raw_getters.get(vr, var.getter))
-            getters = tuple(found)
+            values = self._bulk_get(key[1], kind) or _each_getter(tuple(found), _CONVERT[kind])
             if len(self._get_plans) >= _PLAN_LIMIT:
                 self._get_plans.clear()
-            self._get_plans[key] = getters
-        return getters
+            self._get_plans[key] = values
+        return values
+
+    def _bulk_get(self, vrs, kind) -> Optional[Callable[[], list]]:
+        sources = [self._sources.get(vr) for vr in vrs]
+        if len(sources) < 2 or None in sources or len({id(container) for container, _ in sources}) != 1:
+            return None
+        container, pick, convert = sources[0][0], itemgetter(*(k for _, k in sources)), _CONVERT[kind]
+        return lambda: list(map(convert, pick(container())))
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._guard("fmi2SetupExperiment", lambda: self._setup_experiment(start_time, stop_time))

@@ -28,6 +28,10 @@ class KickGeneratorSlave(ContractSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+
+        def values():                 # the outputs' one container: a get of several is one call
+            return self.values
+
         start = PARAMETER_SETS["reality"]
         self.parameters = {f.name: getattr(start, f.name) for f in parameter_fields()}
         self.values: dict = {}
@@ -36,16 +40,16 @@ class KickGeneratorSlave(ContractSlave):
         for joint in COMMANDED_JOINTS:
             self.add_real(f"q_ref.{joint}", "output", f"{joint} target (within its joint range)", unit="rad",
                           min=JOINT_LIMITS[joint][0], max=JOINT_LIMITS[joint][1],
-                          getter=lambda name=f"q_ref.{joint}": self.values[name])
+                          source=(values, f"q_ref.{joint}"))
         self.add_real("arm_ff", "output", "Nominal support-arm LShoulderPitch target: the PID's feed-forward",
                       unit="rad", min=JOINT_LIMITS["LShoulderPitch"][0], max=JOINT_LIMITS["LShoulderPitch"][1],
-                      getter=lambda: self.values["arm_ff"])
+                      source=(values, "arm_ff"))
         self.add_integer("phase", "output", "0 stand, 1 balance, 2 wind-up, 3 kick, 4 recover, 5 done",
-                         getter=lambda: self.values["phase"])
+                         source=(values, "phase"))
         self.add_boolean("control_enable", "output", "True from the kick's start for control_duration (300 ms)",
-                         getter=lambda: self.values["control_enable"])
+                         source=(values, "control_enable"))
         self.add_real("t_lift", "output", "When the kicking foot left the ground (start of the lift); -1 before",
-                      unit="s", getter=lambda: self.values["t_lift"])
+                      unit="s", source=(values, "t_lift"))
 
     def build_core(self) -> KickGenerator:
         try:

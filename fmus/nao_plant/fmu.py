@@ -41,18 +41,21 @@ class NaoPlantSlave(ContractSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+
+        def values():                 # the outputs' one container: a get of several is one call
+            return self.core.values
+
         stand = robot.keyframe_pose("stand")
         self.q_ref = np.array([stand[name.split(".", 1)[1]] for name in INPUT_NAMES])
         for i, name in enumerate(INPUT_NAMES):
             lower, upper = robot.JOINT_LIMITS[name.split(".", 1)[1]]
             self.add_real(name, "input", f"Servo target of {name[6:]} (rate-limited to its speed limit)",
                           unit="rad", start=float(self.q_ref[i]), min=lower, max=upper,
-                          getter=lambda i=i: float(self.q_ref[i]),
-                          setter=lambda v, i=i: self.q_ref.__setitem__(i, v))
+                          element=(self.q_ref, i))
         self.push = np.zeros(len(PUSH_INPUTS))
         for i, (name, text) in enumerate(PUSH_INPUTS):
             self.add_real(name, "input", text, unit="N", start=0.0, min=-PUSH_FORCE_LIMIT, max=PUSH_FORCE_LIMIT,
-                          getter=lambda i=i: float(self.push[i]), setter=lambda v, i=i: self.push.__setitem__(i, v))
+                          element=(self.push, i))
 
         ball_x, ball_y = scene_ball_position(self._description_dir())
         starts = {f.name: getattr(_DEFAULTS, f.name) for f in fields(PlantConfig)}
@@ -76,7 +79,7 @@ class NaoPlantSlave(ContractSlave):
                 self.add_boolean(out.name, "output", out.description, getter=lambda i=i: self.core.values[i] != 0.0)
             else:
                 self.add_real(out.name, "output", out.description, unit=out.unit, min=out.min, max=out.max,
-                              getter=lambda i=i: self.core.values[i])
+                              source=(values, i))
 
     # -- life cycle ---------------------------------------------------------------------------
     def _description_dir(self) -> Path | None:

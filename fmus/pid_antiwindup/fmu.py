@@ -31,6 +31,10 @@ class PidAntiwindupSlave(ContractSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+
+        def outputs():                 # the outputs' one container: a get of several is one call
+            return self.core.outputs()
+
         self.zmp = 0.0
         self.enable = False
         self.u_ff = STAND_SHOULDER_PITCH
@@ -48,11 +52,11 @@ class PidAntiwindupSlave(ContractSlave):
                           getter=lambda n=name: self.parameter_values[n],
                           setter=lambda v, n=name: self.parameter_values.__setitem__(n, v))
         self.add_real("arm_cmd", "output", "Support-arm ShoulderPitch target = u_ff + u", unit="rad",
-                      min=-JOINT_LIMIT, max=JOINT_LIMIT, getter=lambda: self.core.outputs()["arm_cmd"])
+                      min=-JOINT_LIMIT, max=JOINT_LIMIT, source=(outputs, "arm_cmd"))
         self.add_real("error", "output", "Control error after the dead zone", unit="m",
-                      getter=lambda: self.core.outputs()["error"])
+                      source=(outputs, "error"))
         self.add_real("u", "output", "Controller output: arm deflection from u_ff (positive = backward)",
-                      unit="rad", getter=lambda: self.core.outputs()["u"])
+                      unit="rad", source=(outputs, "u"))
 
     def build_core(self) -> PidController:
         try:

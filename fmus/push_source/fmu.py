@@ -15,12 +15,16 @@ class PushSourceSlave(ContractSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+
+        def values():                 # the outputs' one container: a get of several is one call
+            return self.values
+
         self.parameters = asdict(PushParameters())
         self.values = {name: 0.0 for name in OUTPUTS}
         self.add_parameters(PUSH_FIELDS, "parameters")
         for name, axis in zip(OUTPUTS, "xy"):
             self.add_real(name, "output", f"Push force {axis}, world frame: the pulse's mean over the coming step",
-                          unit="N", min=-FORCE_LIMIT, max=FORCE_LIMIT, getter=lambda n=name: self.values[n])
+                          unit="N", min=-FORCE_LIMIT, max=FORCE_LIMIT, source=(values, name))
 
     def build_core(self) -> PushSource:
         try:

@@ -38,6 +38,10 @@ class TorqueModelSlave(ContractSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+
+        def values():                 # the outputs' one container: a get of several is one call
+            return self.values
+
         defaults = TorqueModelParameters()
         self.parameter_values = {f.name: getattr(defaults, f.name) for f in parameter_fields()}
         self.input_values = start_inputs()
@@ -62,7 +66,7 @@ class TorqueModelSlave(ContractSlave):
             low, high = ranges.zmp_range() if zmp else (ranges.com_range() if com else (None, None))
             extra = ZMP_TEXT if zmp else (f", within +-{ranges.COM_LIMIT:g} m" if com else "")
             self.add_real(name, "output", text + extra, unit=unit, min=low, max=high,
-                          getter=lambda n=name: self.values[n])
+                          source=(values, name))
 
     def _add_input(self, name: str, unit: str, description: str, limits: tuple[float, float]) -> None:
         self.add_real(name, "input", description, unit=unit, start=self.input_values[name], min=limits[0],

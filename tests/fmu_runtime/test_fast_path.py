@@ -278,3 +278,137 @@ def test_a_phase_that_refuses_the_call_sends_a_remembered_list_to_the_per_value_
     assert slave._configured
     with pytest.raises(CallOrderError, match="fmi2GetReal is not allowed: the instance is not initialised"):
         slave.get_real(refs)
+
+
+# --- inputs kept in an array (add_real(element=...)) and outputs read from a container (source=) ---
+class ArrayProbe(ContractSlave):
+    model_identifier = "array_probe"
+
+    def __init__(self, **kwargs) -> None:
+        import numpy as np
+
+        super().__init__(**kwargs)
+        self.a = np.zeros(4)
+        self.reads = 0                  # calls of the outputs' container
+        self.out = [0.0, 0.0, 0.0]
+        for i in range(4):
+            self.add_real(f"a{i}", "input", "an element", start=0.0, min=-1.0, max=1.0, element=(self.a, i))
+        self.add_real("b", "input", "a plain one", start=0.0, min=-1.0, max=1.0, getter=lambda: self.values_b,
+                      setter=lambda v: setattr(self, "values_b", v))
+        self.values_b = 0.0
+        for i in range(3):
+            self.add_real(f"y{i}", "output", "from the container", source=(self._outputs, i))
+        self.add_integer("n", "output", "steps, from the container", source=(self._outputs, "n"))
+        self.add_boolean("on", "output", "y0 > 0, from the container", source=(self._outputs, "on"))
+        self.add_real("z", "output", "a getter of its own", getter=lambda: 2.0 * self.out[0])
+
+    def _outputs(self):
+        self.reads += 1
+        return {0: self.out[0], 1: self.out[1], 2: self.out[2], "n": self.core, "on": self.out[0] > 0}
+
+    def configure(self) -> None:
+        self.core = 0
+
+    def step(self, current_time: float, step_size: float) -> None:
+        self.core += 1
+        self.out = [float(self.a[0] + self.a[1]), float(self.a[2] - self.a[3]), self.values_b]
+
+    def step_checkpoint(self):
+        return self.core, self.out
+
+    def step_rollback(self, checkpoint) -> None:
+        self.core, self.out = checkpoint
+
+
+def array_probe() -> ArrayProbe:
+    slave = ArrayProbe(instance_name="array_probe")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    return slave
+
+
+@pytest.mark.parametrize("names, values", [
+    (["a0", "a1", "a2", "a3"], [0.1, -0.2, 0.3, -0.4]),          # consecutive: one slice assignment
+    (["a3", "a1"], [0.5, -0.5]),                                   # scattered: one fancy index
+    (["a2", "a2"], [0.5, -0.5]),                                   # twice: the last one counts, as per value
+    (["a0", "b"], [0.25, 0.75]),                                   # mixed with a setter: per value
+    (["a1"], [1.0]),
+])
+def test_sets_of_array_elements_have_the_per_value_effect(names, values):
+    fast, slow = array_probe(), array_probe()
+    refs = vr(fast, *names)
+    for _ in range(2):
+        fast.set_real(refs, values)
+        slow._set_checked(refs, values, Real)
+        assert fast.a.tolist() == slow.a.tolist() and fast.values_b == slow.values_b
+    assert fast.a.tolist() != [0.0] * 4 or names == ["b"]
+
+
+def test_a_refused_set_of_array_elements_changes_none_of_them():
+    slave = array_probe()
+    refs = vr(slave, "a0", "a1", "a2")
+    with pytest.raises(InputError, match=r"input a1 = 1.5 is outside \[-1.0, 1.0\]"):
+        slave.set_real(refs, [0.5, 1.5, 0.5])
+    with pytest.raises(InputError, match="input a2 = nan is not a finite number"):
+        slave.set_real(refs, [0.5, 0.5, math.nan])
+    assert slave.a.tolist() == [0.0] * 4
+
+
+@pytest.mark.parametrize("kind, names", [
+    ("real", ["y0", "y1", "y2"]), ("real", ["y2", "y0"]), ("real", ["y1", "z", "y0"]), ("real", ["y1"]),
+    ("real", ["y0", "a1", "y1"]), ("integer", ["n", "n"]), ("boolean", ["on"]),
+])
+def test_gets_from_a_container_give_the_per_value_values(kind, names):
+    fast, slow = array_probe(), array_probe()
+    for slave in (fast, slow):
+        slave.set_real(vr(slave, "a0", "a1", "a2", "a3", "b"), [0.5, 0.25, -0.5, 0.125, 0.75])
+        slave.exit_initialization_mode()
+        slave.do_step(0.0, 0.01)
+    refs = vr(fast, *names)
+    for _ in range(2):
+        got = getattr(fast, f"get_{kind}")(refs)
+        want = slow._get_checked(refs, KINDS[kind], getattr(Fmi2Slave, f"get_{kind}"))
+        assert got == want and [type(v) for v in got] == [type(v) for v in want]
+
+
+def test_one_get_of_many_container_outputs_reads_the_container_once():
+    slave = array_probe()
+    slave.exit_initialization_mode()
+    slave.do_step(0.0, 0.01)
+    before = slave.reads
+    assert slave.get_real(vr(slave, "y0", "y1", "y2")) == [0.0, 0.0, 0.0]
+    assert slave.reads == before + 1
+
+
+def test_a_source_is_for_outputs_only():
+    class Wrong(ContractSlave):
+        model_identifier = "wrong"
+
+        def __init__(self, **kwargs) -> None:
+            super().__init__(**kwargs)
+            self.add_real("u", "input", "an input", start=0.0, min=0.0, max=1.0, source=(dict, "u"),
+                          setter=lambda v: None)
+
+    with pytest.raises(ValueError, match="u: only an output reads from a source"):
+        Wrong(instance_name="wrong")
+
+
+def test_a_builtin_container_serves_its_outputs():
+    # a builtin method cannot be held weakly: it is held as it is (it holds no instance)
+    class Builtin(ContractSlave):
+        model_identifier = "builtin"
+
+        def __init__(self, **kwargs) -> None:
+            super().__init__(**kwargs)
+            ratio = (0.25).as_integer_ratio              # () -> (1, 4)
+            self.add_real("num", "output", "numerator", source=(ratio, 0))
+            self.add_real("den", "output", "denominator", source=(ratio, 1))
+
+        def configure(self) -> None:
+            self.core = object()
+
+    slave = Builtin(instance_name="builtin")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    assert slave.get_real(vr(slave, "den", "num")) == [4.0, 1.0]
