@@ -74,6 +74,16 @@ def test_sigterm_stops_the_run_like_ctrl_c_and_exits_143(long_run, tmp_path):
 
 
 # --- interrupts.deferred, in this process ----------------------------------------------------------------
+@pytest.fixture(autouse=True)
+def interruptible():
+    """SIGINT as an interactive Python has it, whatever this process inherited: a job started in
+    the background starts with SIGINT ignored, and the deferral rightly keeps an ignored signal
+    ignored (the last test), so the tests of a deferred Ctrl-C need it not ignored."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 
 def test_while_deferred_a_signal_is_noted_and_raised_on_leaving():
     before = signal.getsignal(signal.SIGINT)
