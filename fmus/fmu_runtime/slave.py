@@ -242,9 +242,6 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         if element is not None:
             array, index = element
             getter, setter = (lambda: float(array[index])), (lambda value: array.__setitem__(index, value))
-        if source is not None:
-            source = self._bound_source(source)
-            getter = _source_getter(source)
         self._add(Real, name, causality, description, variability, start, getter, setter,
                   VariableInfo(unit, min, max, start), element=element, source=source)
 
@@ -254,8 +251,6 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                     source: tuple[Callable, Any] | None = None) -> None:
         """`source` = (container, key) for an output, as for add_real."""
         variability = variability or ("fixed" if causality == "parameter" else "discrete")
-        source = self._bound_source(source)
-        getter = _source_getter(source) if source is not None else getter
         self._add(Integer, name, causality, description, variability, start, getter, setter,
                   VariableInfo(None, min, max, start), source=source)
 
@@ -264,8 +259,6 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
                     setter: Callable[[bool], None] | None = None, source: tuple[Callable, Any] | None = None) -> None:
         """`source` = (container, key) for an output, as for add_real."""
         variability = variability or ("fixed" if causality == "parameter" else "discrete")
-        source = self._bound_source(source)
-        getter = _source_getter(source) if source is not None else getter
         self._add(Boolean, name, causality, description, variability, start, getter, setter,
                   VariableInfo(start=start), source=source)
 
@@ -326,10 +319,13 @@ class ContractSlave(FmuStateSupport, Fmi2Slave):
         if causality in ("input", "parameter"):
             if start is None or setter is None:
                 raise ValueError(f"{name}: inputs and parameters need a start value and a setter")
+        if source is not None:
+            if causality != "output":
+                raise ValueError(f"{name}: only an output reads from a source")
+            source = self._bound_source(source)
+            getter = _source_getter(source)
         if getter is None:
             raise ValueError(f"{name}: needs a getter (or a store, element or source)")
-        if source is not None and causality != "output":
-            raise ValueError(f"{name}: only an output reads from a source")
         getter = raw_getter = _weakly_bound(getter, self, self._proxy)
         setter = _weakly_bound(setter, self, self._proxy)
         if causality == "output":

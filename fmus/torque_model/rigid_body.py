@@ -39,7 +39,7 @@ from ..fmu_runtime.state_fields import StateReader, copied
 from ..nao_description import aldebaran
 from .filters import ButterworthLowPass, ConstantAccelerationTracker
 from .kinematics import SUPPORT_LEG, NaoKinematics
-from .support_polygon import convex_hull, inside_polygon, nearest_on_boundary
+from .support_polygon import clamp_to_polygon, convex_hull, inside_polygon
 
 BASE_MOTIONS = ("complementary", "imu", "kinematic")
 MIN_NORMAL_FORCE = 1.0          # N; below it the floor carries (next to) nothing
@@ -199,10 +199,7 @@ class RigidBodyZmp:
         self._place_right_sole()
         if inside_polygon(zmp, self._left_vertices):
             return np.array(zmp)
-        vertices = self._left_vertices if self._right_sole is None else self.polygon.tolist()
-        if inside_polygon(zmp, vertices):
-            return np.array(zmp)
-        return np.array(nearest_on_boundary(zmp, vertices))
+        return clamp_to_polygon(zmp, self.polygon)
 
     def _complementary(self, kinematic, imu, rotation):
         """Sagittal (world x, z): kinematic below the crossover + IMU above; lateral (world y):
