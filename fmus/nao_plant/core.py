@@ -207,6 +207,8 @@ class NaoPlant:
         self._failure: str | None = None
         self._state_size = mujoco.mj_stateSize(model, _STATE_SPEC)
         self._step_start = np.empty(self._state_size)
+        self._forwarded = np.empty(self._state_size)
+        self._forwarded_state: bytes | None = None    # the state the last mj_forward saw (`_forward`)
         self._config_data = plain(config)            # in every state: set_state refuses another plant's
         self._index_model()
 
@@ -231,7 +233,7 @@ class NaoPlant:
         self._fallen = False
 
         self.values: list[float] = []
-        mujoco.mj_forward(model, data)
+        self._forward()
         self._sample(0)
 
     # -- set-up -------------------------------------------------------------------------------
@@ -389,17 +391,29 @@ class NaoPlant:
     def _physics(self, q_ref: np.ndarray, ticks: int) -> None:
         m, d = self.model, self.data
         mujoco.mj_getState(m, d, self._step_start, _STATE_SPEC)
-        self._advance(q_ref, ticks)
-        mujoco.mj_forward(m, d)     # sensors and contacts at the new time
+        self._advance(q_ref, ticks, forwarded=self._step_start.tobytes() == self._forwarded_state)
+        self._forward()             # sensors and contacts at the new time
         if not self._physics_ok():
             self._diagnose(q_ref, ticks)
 
-    def _advance(self, q_ref: np.ndarray, ticks: int, stop_on_warning: bool = False) -> None:
+    def _forward(self) -> None:
+        """mj_forward, and the integration state it saw: while the state is still that one (nothing
+        set qpos, qvel, act, the push, ...; the model is fixed once built), the data holds the position
+        and velocity stages of the next physics step, which `_advance` then need not compute again."""
+        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_getState(self.model, self.data, self._forwarded, _STATE_SPEC)
+        self._forwarded_state = self._forwarded.tobytes()
+
+    def _advance(self, q_ref: np.ndarray, ticks: int, stop_on_warning: bool = False, forwarded: bool = False) -> None:
         """`ticks` physics steps with the servo targets (the activations) moving towards q_ref at
         the joints' speed limits: MuJoCo integrates act += ctrl dt and clamps it to actrange, so
         with ctrl = +-speed limit and actrange = [act, q_ref] each physics step moves a target by
         speed limit x dt or onto q_ref, and `actearly` drives the servo with the moved target.
-        Afterwards ctrl = 0 and the joint ranges again: a forward pass sees the targets as they are."""
+        Afterwards ctrl = 0 and the joint ranges again: a forward pass sees the targets as they are.
+        `forwarded`: the data holds mj_forward's results of the current state (`_forward`); the first
+        physics step is then mj_step2, which is mj_step without the position and velocity stages:
+        those depend on neither ctrl nor actrange (MuJoCo's mj_step1 / mj_step2 split), and the
+        result is the same to the bit."""
         m, d, act, actrange = self.model, self.data, self._act, self._actrange
         np.copysign(self._speed, np.subtract(q_ref, act, out=self._error), out=self._ctrl)
         np.minimum(act, q_ref, out=actrange[:, 0])
@@ -412,7 +426,11 @@ class NaoPlant:
                     if not self._physics_ok():
                         break
             else:
-                mujoco.mj_step(m, d, ticks)
+                if forwarded:
+                    mujoco.mj_step2(m, d)
+                    ticks -= 1
+                if ticks:
+                    mujoco.mj_step(m, d, ticks)
         finally:
             self._opt.disableflags = self._flags
             self._ctrl.fill(0.0)
@@ -574,7 +592,7 @@ class NaoPlant:
             self._rng.bit_generator.state = rng
         self._out[:] = out
         self.data.warning.number[:] = 0
-        mujoco.mj_forward(self.model, self.data)     # contacts and sensors of the restored state
+        self._forward()                              # contacts and sensors of the restored state
 
     # -- state (exact rollback) --------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
@@ -619,7 +637,7 @@ class NaoPlant:
         self.values = outputs.tolist()
         # derived quantities (contacts, sensors) at the restored state, for others' reads of
         # plant.data; mj_forward leaves the state itself, including the warmstart, untouched
-        mujoco.mj_forward(self.model, self.data)
+        self._forward()
 
 
 _STATE_FIELDS = ("config", "physics", "ticks", "rng", "dropout_left", "fallen", "failure", "outputs")

@@ -325,8 +325,8 @@ def test_a_step_whose_physics_blows_up_is_undone_and_the_next_one_works(tmp_path
     undisturbed, blown = plants
     advance = NaoPlant._advance
 
-    def blowing_up(plant, q_ref, ticks, stop_on_warning=False):
-        advance(plant, q_ref, ticks, stop_on_warning)
+    def blowing_up(plant, *args, **kwargs):
+        advance(plant, *args, **kwargs)
         plant.data.qvel[8] = math.nan
 
     monkeypatch.setattr(NaoPlant, "_advance", blowing_up)
