@@ -200,20 +200,26 @@ def run_physics(ssp: Path, reference: Path, stop: Fraction | None = None) -> dic
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         start_state = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, start_state, spec)
-        # 1. the plant core's run, every mj_step call's controls and step count recorded (untimed)
+        # 1. the plant core's run, every mj_step call's controls and step count recorded (untimed);
+        # the plant's mj_step2 (a first physics step whose forward pass the sample computed) is
+        # replayed as the whole mj_step it stands for
         calls: list[tuple[np.ndarray, np.ndarray, int, int]] = []
-        step = mujoco.mj_step
+        step, step2 = mujoco.mj_step, mujoco.mj_step2
 
         def recorded(m, d, nstep=1):
             calls.append((d.ctrl.copy(), m.actuator_actrange.copy(), int(m.opt.disableflags), nstep))
             step(m, d, nstep)
 
-        mujoco.mj_step = recorded
+        def recorded2(m, d):
+            calls.append((d.ctrl.copy(), m.actuator_actrange.copy(), int(m.opt.disableflags), 1))
+            step2(m, d)
+
+        mujoco.mj_step, mujoco.mj_step2 = recorded, recorded2
         try:
             for k in range(timeline.steps):
                 core.step_vector(commands[k], float(timeline.step))
         finally:
-            mujoco.mj_step = step
+            mujoco.mj_step, mujoco.mj_step2 = step, step2
         expected = data.qpos.copy()
         # 2. the same calls again from the state after initialisation: mj_step alone, timed
         mujoco.mj_setState(model, data, start_state, spec)

@@ -7,11 +7,11 @@ In a clone, after `naokick build`. Each candidate changes the plant's physics on
 fmus/nao_description (scene.xml's <option>, a contact, the physics timestep) and is scored by
 the figures the tests and the README assert, the same way for every candidate:
 
-- physics: MuJoCo's `mj_step` as the plant calls it (ten physics steps per 10 ms step), over the
+- physics: MuJoCo's `mj_step` and `mj_step2` as the plant calls them (ten physics steps per 10 ms step), over the
   plant inputs of the candidate's own `reality` kick; per 10 ms step, the least of `--repeats`
   replays, interleaved with the other candidates' (a shared machine drifts), and the median of
-  its ratios to the default's replay of the same round. `--instructions`: also the instructions inside mj_step per step, counted by valgrind
-  (callgrind, `--toggle-collect=mj_step`: the same on a loaded machine; a few minutes).
+  its ratios to the default's replay of the same round. `--instructions`: also the instructions inside them per step, counted by valgrind
+  (callgrind, `--toggle-collect=mj_step` and `mj_step2`: the same on a loaded machine; a few minutes).
 - standing 5 s (`tests/nao_plant`): the torso's height drift, the FSR sum (min, max).
 - single support (the tests' scripted motion): the largest |FSR CoP - truth ZMP|, x or y.
 - the kick (the four parameter sets, the direct-call loop, which writes the FMUs' CSV byte for byte):
@@ -234,8 +234,9 @@ def plant_commands(ssp: Path, candidate: Candidate, csv: Path) -> np.ndarray:
 
 
 def physics_seconds(plant: NaoPlant, commands: np.ndarray) -> float:
-    """Seconds inside mj_step over the run: the plant calls it once per 10 ms step."""
-    real = mujoco.mj_step
+    """Seconds inside mj_step and mj_step2 over the run: per 10 ms step the plant calls mj_step2
+    (the first physics step, whose forward pass the sample computed) and mj_step (the others)."""
+    real, real2 = mujoco.mj_step, mujoco.mj_step2
     spent = [0.0]
 
     def timed(m, d, nstep=1):
@@ -243,12 +244,17 @@ def physics_seconds(plant: NaoPlant, commands: np.ndarray) -> float:
         real(m, d, nstep)
         spent[0] += time.perf_counter() - started
 
-    mujoco.mj_step = timed
+    def timed2(m, d):
+        started = time.perf_counter()
+        real2(m, d)
+        spent[0] += time.perf_counter() - started
+
+    mujoco.mj_step, mujoco.mj_step2 = timed, timed2
     try:
         for q in commands:
             plant.step_vector(q)
     finally:
-        mujoco.mj_step = real
+        mujoco.mj_step, mujoco.mj_step2 = real, real2
     return spent[0]
 
 
@@ -262,13 +268,14 @@ def replay(args) -> None:
 
 
 def instructions_per_step(ssp: Path, candidate: Candidate, folder: Path, commands: np.ndarray, work: Path) -> float:
-    """Instructions inside mj_step per 10 ms step: a replay of every step less one of none (the
-    plant's settling before t = 0 is an mj_step call too)."""
+    """Instructions inside mj_step and mj_step2 per 10 ms step: a replay of every step less one of
+    none (the plant's settling before t = 0 is an mj_step call too)."""
     np.save(work / f"{candidate.name}.npy", commands)
     counts = []
     for steps in (0, len(commands)):
         out = work / f"{candidate.name}.{steps}.callgrind"
-        subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=mj_step", f"--callgrind-out-file={out}",
+        subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=mj_step", "--toggle-collect=mj_step2",
+                        f"--callgrind-out-file={out}",
                         sys.executable, __file__, "--ssp", str(ssp), "--replay", candidate.name, "--steps", str(steps),
                         "--commands", str(work / f"{candidate.name}.npy"), "--folder", str(folder)],
                        check=True, capture_output=True)

@@ -3,6 +3,8 @@ and nothing else; the default's copy is the plant's own model, bit for bit. No t
 
 from __future__ import annotations
 
+import sys
+
 import mujoco
 import numpy as np
 import pytest
@@ -67,3 +69,21 @@ def test_an_unknown_candidate_is_refused_by_name(capsys):
     with pytest.raises(SystemExit):
         tradeoff.main(["no-such-option"])
     assert "unknown candidates ['no-such-option']" in capsys.readouterr().err
+
+
+def test_the_physics_seconds_time_every_physics_step_the_plant_takes(monkeypatch):
+    """Per 10 ms step the plant calls mj_step2 once (its first physics step) and mj_step for the
+    other nine: both are inside the timed calls."""
+    plant = NaoPlant(PlantConfig(settle_time=0.1))
+    taken = []          # (physics steps, called from physics_tradeoff's timers)
+    step, step2 = mujoco.mj_step, mujoco.mj_step2
+
+    def timed_by_the_benchmark() -> bool:
+        return sys._getframe(2).f_globals["__name__"] == tradeoff.__name__
+
+    monkeypatch.setattr(mujoco, "mj_step", lambda m, d, nstep=1: (taken.append((nstep, timed_by_the_benchmark())),
+                                                                   step(m, d, nstep)))
+    monkeypatch.setattr(mujoco, "mj_step2", lambda m, d: (taken.append((1, timed_by_the_benchmark())), step2(m, d)))
+    q_ref = np.array([robot.keyframe_pose("stand")[n.split(".", 1)[1]] for n in INPUT_NAMES])
+    assert tradeoff.physics_seconds(plant, [q_ref] * 5) > 0.0
+    assert taken == [(1, True), (9, True)] * 5
