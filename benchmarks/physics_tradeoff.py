@@ -239,17 +239,14 @@ def physics_seconds(plant: NaoPlant, commands: np.ndarray) -> float:
     real, real2 = mujoco.mj_step, mujoco.mj_step2
     spent = [0.0]
 
-    def timed(m, d, nstep=1):
-        started = time.perf_counter()
-        real(m, d, nstep)
-        spent[0] += time.perf_counter() - started
+    def timed(function):
+        def call(*args):
+            started = time.perf_counter()
+            function(*args)
+            spent[0] += time.perf_counter() - started
+        return call
 
-    def timed2(m, d):
-        started = time.perf_counter()
-        real2(m, d)
-        spent[0] += time.perf_counter() - started
-
-    mujoco.mj_step, mujoco.mj_step2 = timed, timed2
+    mujoco.mj_step, mujoco.mj_step2 = timed(real), timed(real2)
     try:
         for q in commands:
             plant.step_vector(q)
